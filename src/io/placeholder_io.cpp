@@ -1,0 +1,2 @@
+// placeholder
+namespace pvm { void io_placeholder() {} }

@@ -1,0 +1,2 @@
+// placeholder, replaced by the network implementation
+namespace pvm { void network_placeholder() {} }

@@ -1,0 +1,2 @@
+// placeholder
+namespace pvm { void topology_placeholder() {} }

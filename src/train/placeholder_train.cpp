@@ -1,0 +1,2 @@
+// placeholder, replaced by the train implementation
+namespace pvm { void train_placeholder() {} }

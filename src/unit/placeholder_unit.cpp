@@ -1,0 +1,2 @@
+// placeholder, replaced by the unit implementation
+namespace pvm { void unit_placeholder() {} }

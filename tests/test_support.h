@@ -1,0 +1,21 @@
+// Small helpers shared by the test programs: locating real data, temporary folders, running `pvm`.
+#pragma once
+#include <string>
+
+namespace pvm::test {
+
+// The project's ../shared/data folder, or "" when it is absent (tests then GTEST_SKIP with a message).
+std::string shared_data_dir();
+// Path under the project root.
+std::string source_path(const std::string& rel);
+// A fresh, empty temporary folder unique to this test process and `tag`.
+std::string temp_dir(const std::string& tag);
+// Runs a shell command, returns its exit status (as from WEXITSTATUS, or 128+signal) and captures
+// stdout+stderr into `output`.
+int run_command(const std::string& cmd, std::string& output);
+
+}  // namespace pvm::test
+
+#define PVM_REQUIRE_SHARED_DATA(dir_var)                                                        \
+  std::string dir_var = ::pvm::test::shared_data_dir();                                          \
+  if (dir_var.empty()) GTEST_SKIP() << "../shared/data is absent: real-video test skipped";
