@@ -10,7 +10,8 @@ endif()
 
 # x86-64-v3 = AVX2 + FMA: every machine this project targets has it. PVM_NATIVE=ON tunes for the build host.
 option(PVM_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
-add_compile_options(-Wall -Wextra)
+# Fixed rounding: no FMA contraction, so fused and unfused kernels give the same bits.
+add_compile_options(-Wall -Wextra -ffp-contract=off)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   if(PVM_NATIVE)
     add_compile_options(-march=native)

@@ -56,6 +56,9 @@ struct UnitTopology {
 
   int64_t predictor_params() const;  // sum over k of (layers[k] + 1) * layers[k+1]
   int64_t readout_params() const;
+  // Per-unit share of Topology::forward_macs() / training_macs() (same definitions).
+  int64_t forward_macs() const;
+  int64_t training_macs(bool readout_backprop) const;
 };
 
 struct LayerTopology {
@@ -70,8 +73,12 @@ struct Topology {
   int input_size = 0;  // image side in pixels
   int input_channels = 3;
   int hidden_size = 0;
+  bool readout_backprop = false;  // spec.readout_backprop: readout error reaches the predictor (§2.8)
   std::vector<LayerTopology> layers;
   std::vector<UnitTopology> units;  // indexed by global id
+
+  // Unit at (layer, row, col). Throws std::out_of_range if there is none.
+  const UnitTopology& unit(int layer, int row, int col) const;
 
   int64_t predictor_params() const;
   int64_t readout_params() const;
@@ -79,11 +86,16 @@ struct Topology {
   int64_t forward_macs() const;
   // Training multiply-adds per step as this implementation computes them: the error backpropagated
   // through every weight matrix except the first of each MLP (its input-layer error is never used,
-  // §1.10), plus 2 per weight for the momentum update (eta*a*delta + mu*dW).
+  // §1.10), plus 2 per weight for the momentum update (eta*a*delta + mu*dW). Forward MACs not included.
+  // With readout_backprop the readout's first matrix is backpropagated too (its input error is the
+  // predictor's hidden error); that error is added to the predictor's hidden delta before the single W0
+  // update, so W0 is updated once per step (not a second time as in the reference's intended v1 path).
   int64_t training_macs() const;
 };
 
 // Builds the topology. Requires a validated spec. Pure: the same spec gives the same topology.
+// Throws SpecError for a spec whose geometry cannot be built (empty or non-positive layer_shapes,
+// readout vectors shorter than layer_shapes, non-positive block sizes).
 Topology build_topology(const ModelSpec& spec);
 
 }  // namespace pvm

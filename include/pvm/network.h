@@ -1,0 +1,171 @@
+// Network: the state of a whole PVM (weights, momenta, per-unit buffers, published vectors) and the
+// step that advances it (PVM_SPEC.md §2, §3; DESIGN.md "one-step delay").
+//
+// Every unit reads at step t only what was published at the end of step t-1 (plus the frame), so a
+// step is one parallel loop over units with double-buffered published hidden and readout vectors.
+// Each unit's visit is: gather S_t, build the features and context of the next input, train on the
+// prediction it made (target S_t), then run the forward pass for step t+1 with the fresh weights —
+// its weights are touched once per step. The result never depends on the thread count: each unit's
+// arithmetic has a fixed order, reductions run in unit order after the barrier, and initial weights
+// come from per-unit random streams seeded by (seed, unit id).
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "pvm/spec.h"
+#include "pvm/topology.h"
+#include "pvm/unit_math.h"
+
+namespace pvm {
+
+// The rates and factors a step runs with. The schedule (train/schedule.h) and commands change them
+// between steps; `frozen` zeroes every rate without losing the scheduled values (§3.6).
+struct LearningState {
+  std::vector<double> layer_lr;  // predictor learning rate per layer
+  double readout_lr = 0.0;
+  double lateral_factor = 0.0;   // context_factor_lateral (§2.3)
+  double feedback_factor = 0.0;  // context_factor_feedback (feedback, two-back, top)
+  bool frozen = false;
+
+  double effective_lr(int layer) const { return frozen ? 0.0 : layer_lr.at(layer); }
+  double effective_readout_lr() const { return frozen ? 0.0 : readout_lr; }
+};
+
+// Per-layer figures of the last step: mean |S_t - Pred_t| over the layer's signal values and the
+// same for the persistence baseline "next = current" (mean |S_t - S_{t-1}|).
+struct LayerStats {
+  std::vector<double> prediction_error;
+  std::vector<double> persistence_error;
+};
+
+// Offsets of one unit's pieces in the network's arenas (floats).
+struct UnitLayout {
+  struct Mat {
+    size_t w = 0;  // offset of W in params
+    size_t m = 0;  // offset of the momentum buffer in params
+    int rows = 0;
+    int cols = 0;
+  };
+  std::vector<Mat> predictor;  // one per predictor layer transition
+  std::vector<Mat> readout;
+  size_t param_begin = 0, param_end = 0;
+  // state arena
+  size_t ring = 0;        // ring of `ring_slots` activation sets (predictor layers, bias slots included)
+  size_t ring_stride = 0; // floats per activation set
+  std::vector<size_t> act_offset;  // offset of each predictor layer's activations inside a set
+  size_t readout_acts = 0;         // readout activations of the latest forward, bias slots included
+  std::vector<size_t> readout_act_offset;
+  size_t past = 0, integral = 0, pred = 0;  // signal_size each
+  size_t norm_min = 0, norm_max = 0;        // H each (normalize_output)
+  size_t state_begin = 0, state_end = 0;
+  size_t readout_pub = 0;  // offset in the published readout buffer (r*r floats)
+  double cost = 0.0;       // relative work, for the thread partition
+};
+
+class Network {
+ public:
+  // Builds the topology and initial weights (§2.5, uniform ±1/sqrt(fan-in) from per-unit streams of
+  // (seed, unit id)). threads <= 0 means all cores. Throws UnsupportedError for spec options the
+  // network does not implement (use_global_backprop, ...).
+  Network(const ModelSpec& spec, uint64_t seed, int threads = 0);
+  ~Network();
+  Network(const Network&) = delete;
+  Network& operator=(const Network&) = delete;
+
+  const ModelSpec& spec() const { return spec_; }
+  const Topology& topology() const { return topo_; }
+  uint64_t seed() const { return seed_; }
+  int threads() const;
+  void set_threads(int threads);
+
+  // One step (§3): `frame` is input_size × input_size × input_channels uint8, row-major HWC, BGR.
+  // `teach`, if given, holds one teaching heatmap per layer ((b_l r_l)^2 floats, row-major; nullptr
+  // for a layer without readout): the readouts train on it when the readout rate is non-zero.
+  // Throws NumericError (unit, layer, position, step) if a NaN or Inf appears.
+  void step(const uint8_t* frame, const std::vector<const float*>* teach = nullptr);
+  // The same step computed in the reference's order (§3.1: execute0 for all units, then execute1,
+  // then execute2, unfused kernels). Slow; it exists so that tests can show both orders agree.
+  void step_three_phase(const uint8_t* frame, const std::vector<const float*>* teach = nullptr);
+
+  int64_t steps_done() const { return step_; }
+  LearningState& learning() { return learning_; }
+  const LearningState& learning() const { return learning_; }
+  const LayerStats& last_stats() const { return stats_; }
+
+  // Hidden vector of `unit` published by the latest step (what other units read next step).
+  std::span<const float> hidden(int unit) const;
+  // The clipped prediction of the unit's next signal (first half with predict_two_steps).
+  std::span<const float> prediction(int unit) const;
+  // Assembles layer l's readout heatmap ((b_l r_l)^2 floats) from the latest published readouts
+  // (`previous` = the ones published one step earlier). Zeros if the layer has no readout.
+  void layer_heatmap(int layer, std::vector<float>& out, bool previous = false) const;
+
+  // Raw state for snapshots. The layout is a pure function of the spec; sizes are checked on import.
+  std::vector<float>& params() { return params_; }
+  std::vector<float>& state() { return state_; }
+  std::vector<float>& published_hidden() { return pub_hidden_; }
+  std::vector<float>& published_readout() { return pub_readout_; }
+  const std::vector<float>& params() const { return params_; }
+  const std::vector<float>& state() const { return state_; }
+  const std::vector<float>& published_hidden() const { return pub_hidden_; }
+  const std::vector<float>& published_readout() const { return pub_readout_; }
+  void set_steps_done(int64_t n) { step_ = n; }
+  bool primed() const { return primed_; }
+  void set_primed(bool p) { primed_ = p; }
+  const std::vector<UnitLayout>& layouts() const { return layouts_; }
+
+  // 64-bit hash (XXH3) of all learned and dynamic state: params, momenta, unit state, published
+  // vectors and the step counter. Equal hashes = bit-identical networks.
+  uint64_t state_hash() const;
+  // Hash of the weights and momenta only.
+  uint64_t params_hash() const;
+
+ private:
+  struct Pool;
+
+ public:
+  struct Scratch;  // per-worker temporary vectors (defined in network.cpp)
+
+ private:
+  void build_layouts();
+  void init_weights();
+  int ring_slots() const { return lag_ + 1; }
+  float* slot(const UnitLayout& L, int64_t t) { return &state_[L.ring + static_cast<size_t>(t % ring_slots()) * L.ring_stride]; }
+  void prologue();
+  // Pieces of a unit's work.
+  void gather_signal(int u, const uint8_t* frame, const float* pub_in, float* sig) const;
+  void build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s);
+  void train_and_forward(int u, const float* sig, const float* teach_patch, float* a_train, float* a_new,
+                         bool fused, Scratch& s);
+  void forward_unit(int u, float* set);
+  void visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s);
+  void finish_step();
+  const float* teach_patch(int u, const std::vector<const float*>* teach, Scratch& s) const;
+
+  ModelSpec spec_;
+  Topology topo_;
+  uint64_t seed_;
+  int lag_ = 1;  // 2 with predict_two_steps
+  std::vector<UnitLayout> layouts_;
+  std::vector<float> params_;
+  std::vector<float> state_;
+  std::vector<float> pub_hidden_;   // 2 × units × H
+  std::vector<float> pub_readout_;  // 2 × sum r^2
+  size_t readout_pub_total_ = 0;
+  int64_t step_ = 0;
+  bool primed_ = false;
+  LearningState learning_;
+  LayerStats stats_;
+  std::vector<double> unit_err_, unit_pers_;
+  std::vector<uint8_t> unit_bad_;
+  std::vector<std::string> unit_bad_what_;
+  std::unique_ptr<Pool> pool_;
+  std::vector<std::unique_ptr<Scratch>> scratch_;
+  std::vector<std::pair<int, int>> ranges_;  // units [begin, end) per worker
+  std::vector<double> prev_lr_;              // three-phase order: rates of the previous step
+};
+
+}  // namespace pvm

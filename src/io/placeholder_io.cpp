@@ -1,2 +1,0 @@
-// placeholder
-namespace pvm { void io_placeholder() {} }

@@ -1,0 +1,710 @@
+// Network state and the step: single-visit order (the fast path) and the reference's three-phase
+// order (for the equivalence test). See network.h for the contract.
+#include "pvm/network.h"
+
+#include <xxhash.h>
+
+#include <algorithm>
+#include <cmath>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "pvm/errors.h"
+#include "pvm/rng.h"
+
+namespace pvm {
+
+// ---------------------------------------------------------------------------------------------
+// Thread pool: a fixed set of workers, each owning a contiguous, cost-balanced range of units.
+// run() executes fn(worker) on every worker (the caller is worker 0) and returns after all finish.
+struct Network::Pool {
+  explicit Pool(int n) : n_(n) {
+    for (int w = 1; w < n_; ++w) threads_.emplace_back([this, w] { loop(w); });
+  }
+  ~Pool() {
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      quit_ = true;
+      ++generation_;
+    }
+    cv_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  void run(const std::function<void(int)>& fn) {
+    if (n_ == 1) {
+      fn(0);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      fn_ = &fn;
+      pending_ = n_ - 1;
+      ++generation_;
+    }
+    cv_.notify_all();
+    std::exception_ptr mine;
+    try {
+      fn(0);
+    } catch (...) {
+      mine = std::current_exception();
+    }
+    std::unique_lock<std::mutex> lk(mu_);
+    done_cv_.wait(lk, [this] { return pending_ == 0; });
+    fn_ = nullptr;
+    if (mine) std::rethrow_exception(mine);
+    if (error_) {
+      auto e = error_;
+      error_ = nullptr;
+      std::rethrow_exception(e);
+    }
+  }
+  int size() const { return n_; }
+
+ private:
+  void loop(int w) {
+    uint64_t seen = 0;
+    for (;;) {
+      const std::function<void(int)>* fn;
+      {
+        std::unique_lock<std::mutex> lk(mu_);
+        cv_.wait(lk, [&] { return generation_ != seen; });
+        seen = generation_;
+        if (quit_) return;
+        fn = fn_;
+      }
+      try {
+        (*fn)(w);
+      } catch (...) {
+        std::lock_guard<std::mutex> lk(mu_);
+        if (!error_) error_ = std::current_exception();
+      }
+      {
+        std::lock_guard<std::mutex> lk(mu_);
+        if (--pending_ == 0) done_cv_.notify_one();
+      }
+    }
+  }
+  int n_;
+  std::vector<std::thread> threads_;
+  std::mutex mu_;
+  std::condition_variable cv_, done_cv_;
+  const std::function<void(int)>* fn_ = nullptr;
+  uint64_t generation_ = 0;
+  int pending_ = 0;
+  bool quit_ = false;
+  std::exception_ptr error_;
+};
+
+// Per-worker scratch vectors, sized for the largest unit; never reallocated during steps.
+struct Network::Scratch {
+  std::vector<float> sig, old_past, target, err, teach, readout_hidden_delta, acc;
+  std::vector<std::vector<float>> delta;   // predictor deltas per layer
+  std::vector<std::vector<float>> rdelta;  // readout deltas per layer
+};
+
+namespace {
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  unsigned hc = std::thread::hardware_concurrency();
+  return hc == 0 ? 1 : static_cast<int>(hc);
+}
+
+float clip01(float v) { return v < 0.0f ? 0.0f : (v > 1.0f ? 1.0f : v); }
+
+}  // namespace
+
+static void size_scratch(const Topology& topo, std::vector<std::unique_ptr<Network::Scratch>>& out, int n);
+
+// ---------------------------------------------------------------------------------------------
+
+Network::Network(const ModelSpec& spec, uint64_t seed, int threads)
+    : spec_(spec), topo_(build_topology(spec)), seed_(seed) {
+  const std::string& src = spec.source;
+  if (spec.use_global_backprop)
+    throw UnsupportedError(src + ": use_global_backprop = 1 is not supported yet — set it to 0");
+  if (spec.feed_context_in_complex_layer)
+    throw UnsupportedError(src + ": feed_context_in_complex_layer = 1 is not supported yet — set it to 0");
+  if (spec.readout_depth != 1)
+    throw UnsupportedError(src + ": readout_depth > 1 is not supported yet — set it to 1");
+  if (spec.predict_two_steps && spec.autoencoder)
+    throw UnsupportedError(src + ": predict_two_steps together with autoencoder is not supported — choose one");
+  if (spec.readout_backprop && (spec.predict_two_steps || spec.unit_type == UnitType::kComplex))
+    throw UnsupportedError(src +
+                           ": readout-error backprop (readout_backprop / backpropagate_readout_error) is only "
+                           "supported for simple units predicting one step — set it to 0");
+  lag_ = spec.predict_two_steps ? 2 : 1;
+  learning_.layer_lr.assign(topo_.layers.size(), 0.0);
+  stats_.prediction_error.assign(topo_.layers.size(), 0.0);
+  stats_.persistence_error.assign(topo_.layers.size(), 0.0);
+  build_layouts();
+  init_weights();
+  set_threads(threads);
+}
+
+Network::~Network() = default;
+
+int Network::threads() const { return pool_ ? pool_->size() : 1; }
+
+void Network::set_threads(int threads) {
+  int n = std::min<int>(resolve_threads(threads), static_cast<int>(topo_.units.size()));
+  n = std::max(n, 1);
+  pool_ = std::make_unique<Pool>(n);
+  size_scratch(topo_, scratch_, n);
+  // Static, cost-balanced contiguous ranges of units per worker.
+  ranges_.clear();
+  double total = 0.0;
+  for (const auto& L : layouts_) total += L.cost;
+  int begin = 0;
+  double acc = 0.0;
+  const int nunits = static_cast<int>(layouts_.size());
+  for (int w = 0; w < n; ++w) {
+    const double goal = total * (w + 1) / n;
+    int end = begin;
+    while (end < nunits && (w == n - 1 || acc + layouts_[end].cost * 0.5 <= goal)) acc += layouts_[end++].cost;
+    ranges_.emplace_back(begin, end);
+    begin = end;
+  }
+}
+
+void Network::build_layouts() {
+  const int H = topo_.hidden_size;
+  const size_t nunits = topo_.units.size();
+  layouts_.resize(nunits);
+  size_t p = 0, s = 0, r = 0;
+  for (size_t u = 0; u < nunits; ++u) {
+    const UnitTopology& ut = topo_.units[u];
+    UnitLayout& L = layouts_[u];
+    L.param_begin = p;
+    auto add_mats = [&](const std::vector<int>& layers, std::vector<UnitLayout::Mat>& mats) {
+      for (size_t k = 0; k + 1 < layers.size(); ++k) {
+        UnitLayout::Mat m;
+        m.rows = layers[k] + 1;
+        m.cols = layers[k + 1];
+        m.w = p;
+        p += static_cast<size_t>(m.rows) * m.cols;
+        m.m = p;
+        p += static_cast<size_t>(m.rows) * m.cols;
+        mats.push_back(m);
+      }
+    };
+    add_mats(ut.predictor_layers, L.predictor);
+    add_mats(ut.readout_layers, L.readout);
+    L.param_end = p;
+    L.state_begin = s;
+    L.ring = s;
+    L.ring_stride = 0;
+    for (int n : ut.predictor_layers) {
+      L.act_offset.push_back(L.ring_stride);
+      L.ring_stride += static_cast<size_t>(n) + 1;
+    }
+    s += L.ring_stride * static_cast<size_t>(ring_slots());
+    L.readout_acts = s;
+    size_t ro = 0;
+    for (int n : ut.readout_layers) {
+      L.readout_act_offset.push_back(ro);
+      ro += static_cast<size_t>(n) + 1;
+    }
+    s += ro;
+    L.past = s;
+    s += ut.signal_size;
+    L.integral = s;
+    s += ut.signal_size;
+    L.pred = s;
+    s += ut.signal_size;
+    L.norm_min = s;
+    s += H;
+    L.norm_max = s;
+    s += H;
+    L.state_end = s;
+    L.readout_pub = r;
+    r += static_cast<size_t>(ut.readout_side) * ut.readout_side;
+    L.cost = static_cast<double>(L.param_end - L.param_begin) + 4.0 * static_cast<double>(L.ring_stride);
+  }
+  params_.assign(p, 0.0f);
+  state_.assign(s, 0.0f);
+  readout_pub_total_ = r;
+  pub_hidden_.assign(2 * nunits * static_cast<size_t>(H), 0.0f);
+  pub_readout_.assign(2 * r, 0.0f);
+  unit_err_.assign(nunits, 0.0);
+  unit_pers_.assign(nunits, 0.0);
+  unit_bad_.assign(nunits, 0);
+  unit_bad_what_.assign(nunits, std::string());
+
+  // Constant slots: bias activations (1, or 0 with bias_free), normalisation range [0, 1].
+  const float pbias = spec_.bias_free ? 0.0f : 1.0f;
+  const float rbias = spec_.bias_free_readout && spec_.preset == Preset::kPaper ? 0.0f : 1.0f;
+  for (size_t u = 0; u < nunits; ++u) {
+    const UnitTopology& ut = topo_.units[u];
+    UnitLayout& L = layouts_[u];
+    for (int slot_i = 0; slot_i < ring_slots(); ++slot_i) {
+      float* set = &state_[L.ring + slot_i * L.ring_stride];
+      for (size_t k = 0; k < ut.predictor_layers.size(); ++k)
+        set[L.act_offset[k] + ut.predictor_layers[k]] = pbias;
+    }
+    for (size_t k = 0; k < ut.readout_layers.size(); ++k)
+      state_[L.readout_acts + L.readout_act_offset[k] + ut.readout_layers[k]] = rbias;
+    for (int j = 0; j < H; ++j) {
+      state_[L.norm_min + j] = 0.0f;
+      state_[L.norm_max + j] = 1.0f;
+    }
+  }
+}
+
+void Network::init_weights() {
+  for (size_t u = 0; u < layouts_.size(); ++u) {
+    UnitRng rng(seed_, static_cast<uint64_t>(u));
+    auto init = [&](const std::vector<UnitLayout::Mat>& mats) {
+      for (const auto& m : mats) {
+        const double scale = 2.0 / std::sqrt(static_cast<double>(std::max(1, m.rows - 1)));
+        float* w = &params_[m.w];
+        const size_t n = static_cast<size_t>(m.rows) * m.cols;
+        for (size_t i = 0; i < n; ++i) w[i] = static_cast<float>((rng.uniform() - 0.5) * scale);
+      }
+    };
+    init(layouts_[u].predictor);
+    init(layouts_[u].readout);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pieces of a unit's work.
+
+void Network::gather_signal(int u, const uint8_t* frame, const float* pub_in, float* sig) const {
+  const UnitTopology& ut = topo_.units[u];
+  const int H = topo_.hidden_size;
+  if (ut.layer == 0) {
+    const int b = spec_.input_block_size;
+    const int ch = topo_.input_channels;
+    const int side = topo_.input_size;
+    int k = 0;
+    for (int r = 0; r < b; ++r) {
+      const uint8_t* row = frame + (static_cast<size_t>(ut.tile_row + r) * side + ut.tile_col) * ch;
+      for (int c = 0; c < b * ch; ++c) sig[k++] = static_cast<float>(row[c]) / 255.0f;
+    }
+  } else {
+    int k = 0;
+    for (int src : ut.signal_units) {
+      const float* h = pub_in + static_cast<size_t>(src) * H;
+      for (int j = 0; j < H; ++j) sig[k++] = h[j];
+    }
+  }
+}
+
+// Features of S_t (§2.2) and the context (§2.3) into the next input vector; updates past and the
+// integral; records the layer statistics. Keeps S_{t-1} in s.old_past for the training targets.
+void Network::build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s) {
+  const UnitTopology& ut = topo_.units[u];
+  const UnitLayout& L = layouts_[u];
+  const int H = topo_.hidden_size;
+  float* past = &state_[L.past];
+  float* integ = &state_[L.integral];
+  const float* pred = &state_[L.pred];
+  const float tau = static_cast<float>(spec_.tau);
+  const bool paper_sign = spec_.error_feature_sign == ErrorSign::kPredictedMinusActual;
+  double err = 0.0, pers = 0.0;
+  int k = 0, off = 0;
+  for (int n : ut.signal_block_sizes) {
+    const float* S = sig + off;
+    for (int i = 0; i < n; ++i) a_new[k + i] = S[i];
+    k += n;
+    if (spec_.use_derivative) {
+      for (int i = 0; i < n; ++i) a_new[k + i] = 0.5f * (S[i] - past[off + i]) + 0.5f;
+      k += n;
+    }
+    if (spec_.use_integral) {
+      for (int i = 0; i < n; ++i) a_new[k + i] = tau * integ[off + i] + (1.0f - tau) * S[i];
+      k += n;
+    }
+    if (spec_.use_error) {
+      for (int i = 0; i < n; ++i) {
+        const float d = paper_sign ? pred[off + i] - S[i] : S[i] - pred[off + i];
+        a_new[k + i] = 0.5f * d + 0.5f;
+      }
+      k += n;
+    }
+    if (spec_.use_t_minus_2_block) {
+      for (int i = 0; i < n; ++i) a_new[k + i] = past[off + i];
+      k += n;
+    }
+    off += n;
+  }
+  for (int i = 0; i < ut.signal_size; ++i) {
+    err += std::fabs(static_cast<double>(sig[i]) - pred[i]);
+    pers += std::fabs(static_cast<double>(sig[i]) - past[i]);
+    s.old_past[i] = past[i];
+    integ[i] = tau * integ[i] + (1.0f - tau) * sig[i];
+    past[i] = sig[i];
+  }
+  unit_err_[u] = err;
+  unit_pers_[u] = pers;
+  const float lat = static_cast<float>(learning_.lateral_factor);
+  const float fb = static_cast<float>(learning_.feedback_factor);
+  for (const ContextSource& c : ut.context) {
+    const float f = c.kind == ContextKind::kLateral ? lat : fb;
+    const float* h = pub_in + static_cast<size_t>(c.unit) * H;
+    if (f == 0.0f) {
+      for (int j = 0; j < H; ++j) a_new[k + j] = 0.0f;
+    } else {
+      for (int j = 0; j < H; ++j) a_new[k + j] = f * h[j];
+    }
+    k += H;
+  }
+  // a_new[k] is the bias slot, constant since construction.
+}
+
+const float* Network::teach_patch(int u, const std::vector<const float*>* teach, Scratch& s) const {
+  const UnitTopology& ut = topo_.units[u];
+  if (!teach || ut.readout_side == 0) return nullptr;
+  const float* map = (*teach).at(ut.layer);
+  if (!map) return nullptr;
+  const int r = ut.readout_side;
+  const int side = topo_.layers[ut.layer].heatmap_side;
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < r; ++j) s.teach[i * r + j] = map[(ut.readout_row + i) * side + ut.readout_col + j];
+  return s.teach.data();
+}
+
+// Forward pass of every predictor layer of an activation set (execute0 without publishing).
+void Network::forward_unit(int u, float* set) {
+  const UnitLayout& L = layouts_[u];
+  for (size_t k = 0; k < L.predictor.size(); ++k) {
+    const auto& m = L.predictor[k];
+    forward_matrix(set + L.act_offset[k], MatrixView{&params_[m.w], &params_[m.m], m.rows, m.cols},
+                   set + L.act_offset[k + 1], spec_.activation);
+  }
+}
+
+void Network::train_and_forward(int u, const float* sig, const float* teach, float* a_train, float* a_new,
+                                bool fused, Scratch& s) {
+  const UnitTopology& ut = topo_.units[u];
+  const UnitLayout& L = layouts_[u];
+  const Activation act = spec_.activation;
+  const int H = topo_.hidden_size;
+  const int hi = ut.hidden_layer_index;
+  const size_t K = L.predictor.size();
+  const float lr = static_cast<float>(learning_.effective_lr(ut.layer));
+  const float rlr = static_cast<float>(learning_.effective_readout_lr());
+  const float mu = static_cast<float>(spec_.momentum);
+  auto view = [&](const UnitLayout::Mat& m) { return MatrixView{&params_[m.w], &params_[m.m], m.rows, m.cols}; };
+
+  // 1. Readout training on ro(t) against the teaching patch (§2.7, §5.1).
+  bool readout_delta = false;
+  if (teach && rlr != 0.0f && !L.readout.empty()) {
+    float* ra = &state_[L.readout_acts];
+    const size_t KR = L.readout.size();
+    const int nout = ut.readout_layers.back();
+    const float* ro = ra + L.readout_act_offset[KR];
+    for (int j = 0; j < nout; ++j) s.rdelta[KR][j] = activation_derivative(ro[j], act) * (teach[j] - ro[j]);
+    const bool need_input_err = spec_.readout_backprop && lr != 0.0f && a_train;
+    for (size_t k = KR; k-- > 0;) {
+      const float* a = ra + L.readout_act_offset[k];
+      const int rows_needed = (k > 0) ? ut.readout_layers[k] : (need_input_err ? H : 0);
+      backprop_then_update_matrix(view(L.readout[k]), a, s.rdelta[k + 1].data(), rlr, mu, s.err.data(),
+                                  rows_needed);
+      for (int j = 0; j < rows_needed; ++j) s.rdelta[k][j] = activation_derivative(a[j], act) * s.err[j];
+    }
+    if (need_input_err) {
+      for (int j = 0; j < H; ++j) s.readout_hidden_delta[j] = s.rdelta[0][j];
+      readout_delta = true;
+    }
+  }
+
+  // 2. Predictor training on the prediction of S_t (target S_t; S_{t-1} for the autoencoder;
+  //    [S_{t-1}, S_t] when predicting two steps).
+  const bool train = lr != 0.0f && a_train != nullptr;
+  const bool merged = readout_delta && spec_.readout_mode == ReadoutMode::kSingleLayer;
+  const bool second_update = readout_delta && spec_.readout_mode == ReadoutMode::kMlp;
+  if (train) {
+    const int nout = ut.output_size;
+    const float* y = a_train + L.act_offset[K];
+    if (lag_ == 2) {
+      for (int i = 0; i < ut.signal_size; ++i) {
+        s.target[i] = s.old_past[i];
+        s.target[ut.signal_size + i] = sig[i];
+      }
+    } else if (spec_.autoencoder) {
+      for (int i = 0; i < nout; ++i) s.target[i] = s.old_past[i];
+    } else {
+      for (int i = 0; i < nout; ++i) s.target[i] = sig[i];
+    }
+    for (int j = 0; j < nout; ++j) s.delta[K][j] = activation_derivative(y[j], act) * (s.target[j] - y[j]);
+    for (size_t k = K - 1; k >= 1; --k) {
+      const float* a = a_train + L.act_offset[k];
+      const int rows = ut.predictor_layers[k];
+      backprop_then_update_matrix(view(L.predictor[k]), a, s.delta[k + 1].data(), lr, mu, s.err.data(), rows);
+      for (int j = 0; j < rows; ++j) s.delta[k][j] = activation_derivative(a[j], act) * s.err[j];
+      if (static_cast<int>(k) == hi && merged)
+        for (int j = 0; j < H; ++j) s.delta[k][j] += s.readout_hidden_delta[j];
+    }
+  }
+
+  // 3. W0: update (if training) and, on the fast path, the forward pre-activation of step t+1.
+  MatrixView W0 = view(L.predictor[0]);
+  float* h_new = a_new + L.act_offset[1];
+  if (fused) {
+    if (train && second_update) {
+      update2_then_forward_matrix(W0, a_train, s.delta[1].data(), s.readout_hidden_delta.data(), lr, mu, a_new,
+                                  s.acc.data());
+    } else if (train) {
+      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data());
+    } else {
+      preactivate_matrix(a_new, W0, s.acc.data());
+    }
+    const int n1 = ut.predictor_layers[1];
+    for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];
+    activate_vector(h_new, n1, act);
+    for (size_t k = 1; k < K; ++k) {
+      forward_matrix(a_new + L.act_offset[k], view(L.predictor[k]), a_new + L.act_offset[k + 1], act);
+    }
+  } else if (train) {
+    update_matrix(W0, a_train, s.delta[1].data(), lr, mu);
+    if (second_update) update_matrix(W0, a_train, s.readout_hidden_delta.data(), lr, mu);
+  }
+}
+
+// Publishes the outputs of the forward pass held in `set`: hidden (normalised if asked), the clipped
+// prediction, and the readout (forward through the readout MLP). Records non-finite values.
+static void publish_outputs(const ModelSpec& spec, const Topology& topo, const UnitLayout& L, int u, float* set,
+                            std::vector<float>& params, std::vector<float>& state, float* out_hidden,
+                            float* out_readout, float lr_for_norm, uint8_t& bad, std::string& bad_what) {
+  const UnitTopology& ut = topo.units[u];
+  const Activation act = spec.activation;
+  const int H = topo.hidden_size;
+  const size_t K = L.predictor.size();
+  const float* h = set + L.act_offset[ut.hidden_layer_index];
+  const float* y = set + L.act_offset[K];
+  if (spec.normalize_output) {
+    float* mn = &state[L.norm_min];
+    float* mx = &state[L.norm_max];
+    if (lr_for_norm != 0.0f) {
+      for (int j = 0; j < H; ++j) {
+        mn[j] = std::min(h[j], mn[j]) + 1e-6f;
+        mx[j] = std::max(h[j], mx[j]) - 1e-6f;
+      }
+    }
+    for (int j = 0; j < H; ++j) out_hidden[j] = (h[j] - mn[j]) / (mx[j] - mn[j]);
+  } else {
+    for (int j = 0; j < H; ++j) out_hidden[j] = h[j];
+  }
+  float* pred = &state[L.pred];
+  for (int i = 0; i < ut.signal_size; ++i) pred[i] = clip01(y[i]);
+  if (!L.readout.empty()) {
+    float* ra = &state[L.readout_acts];
+    for (int j = 0; j < H; ++j) ra[j] = h[j];
+    for (size_t k = 0; k < L.readout.size(); ++k) {
+      const auto& m = L.readout[k];
+      forward_matrix(ra + L.readout_act_offset[k], MatrixView{&params[m.w], &params[m.m], m.rows, m.cols},
+                     ra + L.readout_act_offset[k + 1], act);
+    }
+    const float* ro = ra + L.readout_act_offset[L.readout.size()];
+    const int n = ut.readout_side * ut.readout_side;
+    for (int j = 0; j < n; ++j) out_readout[j] = ro[j];
+    if (!all_finite(ro, n) && !bad) {
+      bad = 1;
+      bad_what = "readout output";
+    }
+  }
+  if (!bad && !all_finite(out_hidden, H)) {
+    bad = 1;
+    bad_what = "hidden vector";
+  }
+  if (!bad && !all_finite(y, ut.output_size)) {
+    bad = 1;
+    bad_what = "prediction";
+  }
+}
+
+void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s) {
+  const UnitLayout& L = layouts_[u];
+  const int H = topo_.hidden_size;
+  const size_t nunits = topo_.units.size();
+  const int64_t t = step_;
+  const float* pub_in = &pub_hidden_[static_cast<size_t>(t % 2) * nunits * H];
+  float* pub_out = &pub_hidden_[static_cast<size_t>((t + 1) % 2) * nunits * H];
+  float* rpub_out = &pub_readout_[static_cast<size_t>((t + 1) % 2) * readout_pub_total_];
+  gather_signal(u, frame, pub_in, s.sig.data());
+  float* a_new = slot(L, t + 1);
+  build_next_input(u, s.sig.data(), pub_in, a_new, s);
+  float* a_train = (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
+  train_and_forward(u, s.sig.data(), teach_patch(u, teach, s), a_train, a_new, true, s);
+  publish_outputs(spec_, topo_, L, u, a_new, params_, state_, pub_out + static_cast<size_t>(u) * H,
+                  rpub_out + L.readout_pub, static_cast<float>(learning_.effective_lr(topo_.units[u].layer)),
+                  unit_bad_[u], unit_bad_what_[u]);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+struct Sizes {
+  int sig = 0, out = 0, layer = 1, rows = 1, r2 = 1, H = 1;
+  size_t pl = 0, rl = 0;
+};
+}  // namespace
+
+static Sizes max_sizes(const Topology& topo) {
+  Sizes z;
+  z.H = topo.hidden_size;
+  for (const auto& ut : topo.units) {
+    z.sig = std::max(z.sig, ut.signal_size);
+    z.out = std::max(z.out, ut.output_size);
+    for (int n : ut.predictor_layers) z.layer = std::max(z.layer, n + 1);
+    for (int n : ut.readout_layers) z.layer = std::max(z.layer, n + 1);
+    z.r2 = std::max(z.r2, ut.readout_side * ut.readout_side);
+    z.pl = std::max(z.pl, ut.predictor_layers.size());
+    z.rl = std::max(z.rl, ut.readout_layers.size());
+  }
+  return z;
+}
+
+void Network::prologue() {
+  // Forward pass of step 0 from the all-zero input (bias only), as execute0 of the reference's
+  // first step computes it.
+  const int H = topo_.hidden_size;
+  for (size_t u = 0; u < layouts_.size(); ++u) {
+    const UnitLayout& L = layouts_[u];
+    float* set = slot(L, 0);
+    forward_unit(static_cast<int>(u), set);
+    publish_outputs(spec_, topo_, L, static_cast<int>(u), set, params_, state_, &pub_hidden_[u * H],
+                    &pub_readout_[L.readout_pub], static_cast<float>(learning_.effective_lr(topo_.units[u].layer)),
+                    unit_bad_[u], unit_bad_what_[u]);
+  }
+  primed_ = true;
+}
+
+void Network::finish_step() {
+  const size_t nl = topo_.layers.size();
+  for (size_t l = 0; l < nl; ++l) {
+    const LayerTopology& LT = topo_.layers[l];
+    double e = 0.0, p = 0.0;
+    long n = 0;
+    for (int u = LT.first_unit; u < LT.first_unit + LT.unit_count; ++u) {
+      e += unit_err_[u];
+      p += unit_pers_[u];
+      n += topo_.units[u].signal_size;
+    }
+    stats_.prediction_error[l] = n ? e / n : 0.0;
+    stats_.persistence_error[l] = n ? p / n : 0.0;
+  }
+  for (size_t u = 0; u < unit_bad_.size(); ++u) {
+    if (unit_bad_[u]) {
+      const UnitTopology& ut = topo_.units[u];
+      std::ostringstream os;
+      os << "non-finite value (NaN or Inf) in the " << unit_bad_what_[u] << " of unit " << u << " (layer "
+         << ut.layer << ", row " << ut.row << ", col " << ut.col << ") at step " << step_
+         << " — the learning rates are probably too high for this model; lower them or check the input";
+      unit_bad_[u] = 0;
+      throw NumericError(os.str());
+    }
+  }
+}
+
+static void size_scratch(const Topology& topo, std::vector<std::unique_ptr<Network::Scratch>>& out, int n) {
+  const Sizes z = max_sizes(topo);
+  out.clear();
+  for (int i = 0; i < n; ++i) {
+    auto s = std::make_unique<Network::Scratch>();
+    s->sig.assign(z.sig, 0.0f);
+    s->old_past.assign(z.sig, 0.0f);
+    s->target.assign(std::max(z.out, 1), 0.0f);
+    s->err.assign(z.layer, 0.0f);
+    s->teach.assign(z.r2, 0.0f);
+    s->readout_hidden_delta.assign(z.H, 0.0f);
+    s->acc.assign(z.layer, 0.0f);
+    s->delta.assign(z.pl + 1, std::vector<float>(z.layer, 0.0f));
+    s->rdelta.assign(z.rl + 1, std::vector<float>(z.layer, 0.0f));
+    out.push_back(std::move(s));
+  }
+}
+
+void Network::step(const uint8_t* frame, const std::vector<const float*>* teach) {
+  if (!primed_) prologue();
+  pool_->run([&](int w) {
+    Scratch& s = *scratch_[w];
+    for (int u = ranges_[w].first; u < ranges_[w].second; ++u) visit(u, frame, teach, s);
+  });
+  ++step_;
+  finish_step();
+}
+
+void Network::step_three_phase(const uint8_t* frame, const std::vector<const float*>* teach) {
+  const int H = topo_.hidden_size;
+  const size_t nunits = topo_.units.size();
+  const int64_t t = step_;
+  std::vector<std::unique_ptr<Scratch>> sc;
+  size_scratch(topo_, sc, 1);
+  Scratch& s = *sc[0];
+  // execute0 of step t: forward from slot(t) for every unit, publish h(t) and ro(t).
+  float* pub = &pub_hidden_[static_cast<size_t>(t % 2) * nunits * H];
+  float* rpub = &pub_readout_[static_cast<size_t>(t % 2) * readout_pub_total_];
+  for (size_t u = 0; u < nunits; ++u) {
+    const UnitLayout& L = layouts_[u];
+    float* set = slot(L, t);
+    forward_unit(static_cast<int>(u), set);
+    const float lr_norm = static_cast<float>(t == 0 ? learning_.effective_lr(topo_.units[u].layer)
+                                                    : prev_lr_.at(topo_.units[u].layer));
+    publish_outputs(spec_, topo_, L, static_cast<int>(u), set, params_, state_, pub + u * H, rpub + L.readout_pub,
+                    lr_norm, unit_bad_[u], unit_bad_what_[u]);
+  }
+  // execute1 (signal, features, training) and execute2 (context) of step t for every unit.
+  for (size_t u = 0; u < nunits; ++u) {
+    const UnitLayout& L = layouts_[u];
+    gather_signal(static_cast<int>(u), frame, pub, s.sig.data());
+    float* a_new = slot(L, t + 1);
+    build_next_input(static_cast<int>(u), s.sig.data(), pub, a_new, s);
+    float* a_train = (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
+    train_and_forward(static_cast<int>(u), s.sig.data(), teach_patch(static_cast<int>(u), teach, s), a_train, a_new,
+                      false, s);
+  }
+  prev_lr_.resize(topo_.layers.size());
+  for (size_t l = 0; l < topo_.layers.size(); ++l) prev_lr_[l] = learning_.effective_lr(static_cast<int>(l));
+  ++step_;
+  finish_step();
+}
+
+std::span<const float> Network::hidden(int unit) const {
+  const int H = topo_.hidden_size;
+  const size_t nunits = topo_.units.size();
+  return {&pub_hidden_[static_cast<size_t>(step_ % 2) * nunits * H + static_cast<size_t>(unit) * H],
+          static_cast<size_t>(H)};
+}
+
+std::span<const float> Network::prediction(int unit) const {
+  const UnitLayout& L = layouts_[unit];
+  return {&state_[L.pred], static_cast<size_t>(topo_.units[unit].signal_size)};
+}
+
+void Network::layer_heatmap(int layer, std::vector<float>& out, bool previous) const {
+  const LayerTopology& LT = topo_.layers.at(layer);
+  out.assign(static_cast<size_t>(LT.heatmap_side) * LT.heatmap_side, 0.0f);
+  if (LT.readout_side == 0) return;
+  const int64_t b = previous ? step_ + 1 : step_;
+  const float* rpub = &pub_readout_[static_cast<size_t>(b % 2) * readout_pub_total_];
+  for (int u = LT.first_unit; u < LT.first_unit + LT.unit_count; ++u) {
+    const UnitTopology& ut = topo_.units[u];
+    const int r = ut.readout_side;
+    const float* ro = rpub + layouts_[u].readout_pub;
+    for (int i = 0; i < r; ++i)
+      for (int j = 0; j < r; ++j) out[(ut.readout_row + i) * LT.heatmap_side + ut.readout_col + j] = ro[i * r + j];
+  }
+}
+
+uint64_t Network::params_hash() const { return XXH3_64bits(params_.data(), params_.size() * sizeof(float)); }
+
+uint64_t Network::state_hash() const {
+  XXH3_state_t* st = XXH3_createState();
+  XXH3_64bits_reset(st);
+  XXH3_64bits_update(st, params_.data(), params_.size() * sizeof(float));
+  XXH3_64bits_update(st, state_.data(), state_.size() * sizeof(float));
+  XXH3_64bits_update(st, pub_hidden_.data(), pub_hidden_.size() * sizeof(float));
+  XXH3_64bits_update(st, pub_readout_.data(), pub_readout_.size() * sizeof(float));
+  XXH3_64bits_update(st, &step_, sizeof(step_));
+  uint64_t h = XXH3_64bits_digest(st);
+  XXH3_freeState(st);
+  return h;
+}
+
+}  // namespace pvm

@@ -1,2 +1,0 @@
-// placeholder, replaced by the network implementation
-namespace pvm { void network_placeholder() {} }

@@ -1,2 +1,0 @@
-// placeholder
-namespace pvm { void spec_placeholder() {} }

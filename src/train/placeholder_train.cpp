@@ -1,2 +1,0 @@
-// placeholder, replaced by the train implementation
-namespace pvm { void train_placeholder() {} }

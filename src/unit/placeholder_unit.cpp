@@ -1,2 +1,0 @@
-// placeholder, replaced by the unit implementation
-namespace pvm { void unit_placeholder() {} }

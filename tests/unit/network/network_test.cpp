@@ -1,0 +1,310 @@
+// Network step: parity of the fast float path with the double reference, equivalence of the
+// single-visit order with the three-phase order, bit-identity across thread counts, per-unit seeds,
+// NaN reporting.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "pvm/errors.h"
+#include "pvm/network.h"
+#include "pvm/reference.h"
+
+namespace pvm {
+namespace {
+
+ModelSpec small_spec() {
+  ModelSpec s;  // paper preset defaults
+  s.source = "test";
+  s.input_block_size = 3;
+  s.hidden_block_size = 3;
+  s.layer_shapes = {4, 2, 1};
+  s.readout_block_size = {1, 2, 4};
+  s.enable_readout = {1, 1, 1};
+  return s;
+}
+
+std::vector<uint8_t> random_frame(const ModelSpec& s, std::mt19937& rng) {
+  std::vector<uint8_t> f(static_cast<size_t>(s.input_size()) * s.input_size() * s.input_channels);
+  for (auto& v : f) v = static_cast<uint8_t>(rng() & 255);
+  return f;
+}
+
+// A moving bright square on a dark background: frames that a predictor can learn.
+std::vector<uint8_t> moving_frame(const ModelSpec& s, int t) {
+  const int n = s.input_size(), ch = s.input_channels;
+  std::vector<uint8_t> f(static_cast<size_t>(n) * n * ch, 30);
+  const int x0 = (t * 2) % n, y0 = (t * 3) % n;
+  for (int r = 0; r < n / 3; ++r)
+    for (int c = 0; c < n / 3; ++c)
+      for (int k = 0; k < ch; ++k) f[((static_cast<size_t>((y0 + r) % n) * n) + (x0 + c) % n) * ch + k] = 220 - 40 * k;
+  return f;
+}
+
+void set_rates(Network& net, ref::RefNetwork* r, double lr, double rlr, double lat, double fb) {
+  auto& L = net.learning();
+  for (auto& v : L.layer_lr) v = lr;
+  L.readout_lr = rlr;
+  L.lateral_factor = lat;
+  L.feedback_factor = fb;
+  if (r) {
+    for (auto& v : r->layer_lr) v = lr;
+    r->readout_lr = rlr;
+    r->lateral_factor = lat;
+    r->feedback_factor = fb;
+  }
+}
+
+std::vector<std::vector<float>> teach_maps(const Network& net, int t) {
+  std::vector<std::vector<float>> maps;
+  for (const auto& L : net.topology().layers) {
+    std::vector<float> m(static_cast<size_t>(L.heatmap_side) * L.heatmap_side, 0.5f);
+    for (size_t i = 0; i < m.size(); ++i)
+      if ((i + t) % 5 == 0) m[i] = 1.0f;
+    maps.push_back(m);
+  }
+  return maps;
+}
+
+double rel_diff(const std::vector<float>& f, const std::vector<double>& d) {
+  double num = 0, den = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    num += (f[i] - d[i]) * (f[i] - d[i]);
+    den += d[i] * d[i];
+  }
+  return std::sqrt(num / std::max(den, 1e-300));
+}
+
+void expect_parity(ModelSpec s, bool teach, int steps = 25) {
+  Network net(s, 7, 1);
+  ref::RefNetwork r(s);
+  r.load_params(net.params());
+  set_rates(net, &r, 0.02, teach ? 0.05 : 0.0, 1.0, 1.0);
+  for (int t = 0; t < steps; ++t) {
+    auto f = moving_frame(s, t);
+    auto maps = teach_maps(net, t);
+    std::vector<const float*> ptrs;
+    for (auto& m : maps) ptrs.push_back(m.data());
+    net.step(f.data(), teach ? &ptrs : nullptr);
+    r.step(f.data(), teach ? &ptrs : nullptr);
+    for (size_t l = 0; l < r.prediction_error.size(); ++l) {
+      ASSERT_NEAR(net.last_stats().prediction_error[l], r.prediction_error[l],
+                  1e-5 * std::max(1.0, r.prediction_error[l]))
+          << "step " << t << " layer " << l;
+    }
+  }
+  const double d = rel_diff(net.params(), r.params());
+  EXPECT_LT(d, 1e-5) << "fast vs reference relative difference of all weights and momenta";
+  // The weights must actually have moved, or the comparison proves nothing.
+  Network fresh(s, 7, 1);
+  double moved = rel_diff(fresh.params(), std::vector<double>(net.params().begin(), net.params().end()));
+  EXPECT_GT(moved, 1e-4);
+}
+
+TEST(Parity, PaperPresetPredictorOnly) { expect_parity(small_spec(), false); }
+
+TEST(Parity, PaperPresetWithMergedReadoutBackprop) { expect_parity(small_spec(), true); }
+
+TEST(Parity, ReferenceStyleMlpReadoutQuirks) {
+  ModelSpec s = small_spec();
+  s.preset = Preset::kReference;
+  s.readout_mode = ReadoutMode::kMlp;
+  s.readout_backprop = false;
+  s.error_feature_sign = ErrorSign::kActualMinusPredicted;
+  s.lateral_radius = 2.0;
+  s.compat_lateral_index_bug = true;
+  s.compat_top_duplicate = true;
+  expect_parity(s, true);
+}
+
+TEST(Parity, IntendedV1ReadoutBackpropSecondUpdate) {
+  ModelSpec s = small_spec();
+  s.readout_mode = ReadoutMode::kMlp;
+  s.readout_backprop = true;
+  expect_parity(s, true);
+}
+
+TEST(Parity, LogisticBiasFree) {
+  ModelSpec s = small_spec();
+  s.activation = Activation::kLogistic;
+  s.bias_free = true;
+  expect_parity(s, false);
+}
+
+TEST(Parity, ComplexUnitNormalizeTMinus2) {
+  ModelSpec s = small_spec();
+  s.unit_type = UnitType::kComplex;
+  s.readout_backprop = false;
+  s.normalize_output = true;
+  s.use_t_minus_2_block = true;
+  s.use_derivative = false;
+  expect_parity(s, true);
+}
+
+TEST(Parity, PredictTwoSteps) {
+  ModelSpec s = small_spec();
+  s.predict_two_steps = true;
+  s.readout_backprop = false;
+  s.send_context_two_layers_back = true;
+  expect_parity(s, false);
+}
+
+TEST(Parity, Autoencoder) {
+  ModelSpec s = small_spec();
+  s.autoencoder = true;
+  expect_parity(s, false);
+}
+
+// DESIGN.md: the single-visit order computes exactly what the three-phase order computes.
+TEST(StepOrder, SingleVisitEqualsThreePhaseBitForBit) {
+  for (int variant = 0; variant < 3; ++variant) {
+    ModelSpec s = small_spec();
+    if (variant == 1) {
+      s.readout_mode = ReadoutMode::kMlp;
+      s.normalize_output = true;
+    }
+    if (variant == 2) {
+      s.predict_two_steps = true;
+      s.readout_backprop = false;
+    }
+    Network a(s, 3, 2), b(s, 3, 1);
+    set_rates(a, nullptr, 0.01, 0.02, 1.0, 1.0);
+    set_rates(b, nullptr, 0.01, 0.02, 1.0, 1.0);
+    for (int t = 0; t < 30; ++t) {
+      if (t == 10) {  // a schedule-like change between steps
+        a.learning().layer_lr[1] = 0.0;
+        b.learning().layer_lr[1] = 0.0;
+      }
+      auto f = moving_frame(s, t);
+      auto maps = teach_maps(a, t);
+      std::vector<const float*> ptrs;
+      for (auto& m : maps) ptrs.push_back(m.data());
+      a.step(f.data(), &ptrs);
+      b.step_three_phase(f.data(), &ptrs);
+      ASSERT_EQ(a.params_hash(), b.params_hash()) << "variant " << variant << " step " << t;
+      for (size_t l = 0; l < a.last_stats().prediction_error.size(); ++l)
+        ASSERT_EQ(a.last_stats().prediction_error[l], b.last_stats().prediction_error[l]);
+    }
+  }
+}
+
+// §3.3: h_l(t) depends on F_{t-1-l}: a change in frame 5 reaches layer l's hidden after step 5+l.
+TEST(StepOrder, OneStepDelayPerLayer) {
+  ModelSpec s = small_spec();
+  s.last_layer_context_to_all = false;
+  Network a(s, 3, 1), b(s, 3, 1);
+  set_rates(a, nullptr, 0.0, 0.0, 0.0, 0.0);
+  set_rates(b, nullptr, 0.0, 0.0, 0.0, 0.0);
+  const auto& topo = a.topology();
+  std::vector<int> first_diff(topo.layers.size(), -1);
+  for (int t = 0; t < 10; ++t) {
+    auto f = moving_frame(s, t);
+    auto g = f;
+    if (t == 5) g[0] ^= 0xFF;  // only frame 5 differs
+    a.step(f.data());
+    b.step(g.data());
+    // After step t the published hidden is h(t+1).
+    for (size_t l = 0; l < topo.layers.size(); ++l) {
+      const auto& L = topo.layers[l];
+      bool differ = false;
+      for (int u = L.first_unit; u < L.first_unit + L.unit_count; ++u) {
+        auto ha = a.hidden(u), hb = b.hidden(u);
+        for (size_t j = 0; j < ha.size(); ++j) differ |= ha[j] != hb[j];
+      }
+      if (differ && first_diff[l] < 0) first_diff[l] = t + 1;
+    }
+  }
+  // h_l(t) depends on F_{t-1-l}: frame 5 reaches h_0(6), h_1(7), h_2(8).
+  for (size_t l = 0; l < topo.layers.size(); ++l) EXPECT_EQ(first_diff[l], 6 + static_cast<int>(l)) << l;
+}
+
+TEST(Determinism, SameResultForAnyThreadCount) {
+  ModelSpec s = small_spec();
+  s.layer_shapes = {8, 4, 2, 1};
+  s.readout_block_size = {1, 2, 4, 8};
+  s.enable_readout = {1, 1, 1, 1};
+  uint64_t hashes[3];
+  for (int threads = 1; threads <= 3; ++threads) {
+    Network net(s, 11, threads);
+    set_rates(net, nullptr, 0.01, 0.01, 1.0, 1.0);
+    std::mt19937 rng(5);
+    for (int t = 0; t < 40; ++t) {
+      auto f = random_frame(s, rng);
+      auto maps = teach_maps(net, t);
+      std::vector<const float*> ptrs;
+      for (auto& m : maps) ptrs.push_back(m.data());
+      net.step(f.data(), &ptrs);
+    }
+    hashes[threads - 1] = net.state_hash();
+  }
+  EXPECT_EQ(hashes[0], hashes[1]);
+  EXPECT_EQ(hashes[0], hashes[2]);
+}
+
+TEST(Determinism, InitialWeightsDependOnSeedNotThreads) {
+  ModelSpec s = small_spec();
+  Network a(s, 42, 1), b(s, 42, 3), c(s, 43, 1);
+  EXPECT_EQ(a.params_hash(), b.params_hash());
+  EXPECT_NE(a.params_hash(), c.params_hash());
+  // §2.5: uniform in ±1/sqrt(fan-in); momentum zero.
+  const auto& L = a.layouts()[5].predictor[0];
+  const double bound = 1.0 / std::sqrt(static_cast<double>(L.rows - 1));
+  double maxabs = 0;
+  for (int i = 0; i < L.rows * L.cols; ++i) {
+    maxabs = std::max(maxabs, std::fabs(static_cast<double>(a.params()[L.w + i])));
+    EXPECT_EQ(a.params()[L.m + i], 0.0f);
+  }
+  EXPECT_LE(maxabs, bound);
+  EXPECT_GT(maxabs, 0.8 * bound);
+}
+
+TEST(Learning, PredictionErrorFallsBelowPersistenceOnLearnableVideo) {
+  ModelSpec s = small_spec();
+  Network net(s, 1, 1);
+  set_rates(net, nullptr, 0.5, 0.0, 0.0, 0.0);
+  double early = 0, late = 0, pers = 0;
+  for (int t = 0; t < 4000; ++t) {
+    auto f = moving_frame(s, t % 12);
+    net.step(f.data());
+    if (t >= 10 && t < 110) early += net.last_stats().prediction_error[0] / 100;
+    if (t >= 3500) {
+      late += net.last_stats().prediction_error[0] / 500;
+      pers += net.last_stats().persistence_error[0] / 500;
+    }
+  }
+  EXPECT_LT(late, 0.6 * early);
+  EXPECT_LT(late, 0.6 * pers) << "the learned predictor must beat 'next = current'";
+}
+
+TEST(Numerics, NaNIsReportedWithUnitAndStep) {
+  ModelSpec s = small_spec();
+  Network net(s, 1, 2);
+  set_rates(net, nullptr, 0.01, 0.0, 1.0, 1.0);
+  std::mt19937 rng(1);
+  auto f = random_frame(s, rng);
+  net.step(f.data());
+  net.step(f.data());
+  const auto& L = net.layouts()[9].predictor[0];
+  net.params()[L.w + 3] = std::nanf("");
+  try {
+    net.step(f.data());
+    net.step(f.data());
+    FAIL() << "expected NumericError";
+  } catch (const NumericError& e) {
+    std::string m = e.what();
+    EXPECT_NE(m.find("unit 9 "), std::string::npos) << m;
+    EXPECT_NE(m.find("at step"), std::string::npos) << m;
+  }
+}
+
+TEST(Options, UnsupportedOptionsAreExplicitErrors) {
+  ModelSpec s = small_spec();
+  s.use_global_backprop = true;
+  EXPECT_THROW(Network(s, 1, 1), UnsupportedError);
+  s = small_spec();
+  s.feed_context_in_complex_layer = true;
+  EXPECT_THROW(Network(s, 1, 1), UnsupportedError);
+}
+
+}  // namespace
+}  // namespace pvm
