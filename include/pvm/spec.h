@@ -26,6 +26,7 @@ enum class PerturbMode { kPaper, kReference };
 struct ModelSpec {
   std::string source = "<memory>";  // file the spec came from, used in messages
   std::string name;                 // file stem unless "name" is given
+  std::string description;          // free text ("description" key); no effect
   Preset preset = Preset::kPaper;
 
   // --- geometry (§1) ---
@@ -116,10 +117,20 @@ struct ModelSpec {
   int hidden_size() const { return hidden_block_size * hidden_block_size; }
   int layer_count() const { return static_cast<int>(layer_shapes.size()); }
 
-  // Canonical JSON with every key (numbers as numbers, enums as their names). parse_spec(to_json())
-  // gives back an equal spec.
+  // Canonical JSON with every key of spec_keys() (numbers as numbers, booleans as true/false, enums as
+  // their names, `preset` included; `source` is not a key). parse_spec(to_json(), source) gives back an
+  // equal spec.
   nlohmann::json to_json() const;
+
+  bool operator==(const ModelSpec&) const = default;  // every field, `source` included
 };
+
+// The defaults a preset gives to every key not in the file (kPaper: the initialisers above; kReference:
+// the reference's option defaults of §8.4 plus every QUIRK on). `source` is "<memory>", `name` empty.
+ModelSpec preset_defaults(Preset p);
+// Every key a spec file may contain ("name", "description", "preset", then the fields above in this
+// order); to_json() has exactly these keys. docs/model-spec.md documents each one.
+const std::vector<std::string>& spec_keys();
 
 // Parses a spec from JSON text. `source` names the file in messages.
 // Accepts every key of §8.4 and every option of this struct, values as JSON numbers/bools/arrays or as
@@ -127,11 +138,21 @@ struct ModelSpec {
 // Throws SpecError: malformed JSON (with line and column), unknown key (with "did you mean"), wrong
 // type, impossible value (names the key, the value and the fix); UnsupportedError for an option that is
 // accepted but not implemented (e.g. use_global_backprop=1).
+// Preset choice: the "preset" key; without it "reference" if the file has `ex_module` or `version_major`
+// (the reference's own files), else "paper". Keys given in the file override the preset's defaults.
+// Derived keys, unless given: paper: activation = polynomial ? poly : logistic and readout_backprop =
+// backpropagate_readout_error (and the other way round when only the derived key is given);
+// reference: activation = poly (QUIRK §2.4), readout_backprop = false (QUIRK §2.8).
 ModelSpec parse_spec(const std::string& json_text, const std::string& source = "<memory>");
 ModelSpec parse_spec(const nlohmann::json& j, const std::string& source = "<memory>");
-// Reads and parses a file. Throws SpecError if it cannot be read.
+// Text overload for literals (a const char* would otherwise be ambiguous between the two above).
+ModelSpec parse_spec(const char* json_text, const std::string& source = "<memory>");
+// Reads and parses a file. Throws SpecError naming the path if it cannot be read.
 ModelSpec load_spec(const std::string& path);
-// Checks every cross-field constraint; throws SpecError. parse_spec() calls it.
+// Checks every value and cross-field constraint; throws SpecError (message starts with spec.source and
+// names the key, the value and the fix), UnsupportedError for use_global_backprop, readout_depth > 1 and
+// feed_context_in_complex_layer. parse_spec() calls it. layer_shapes may stay the same size going up
+// (the reference's very_deep has 8, 8 and 4, 4, 4) but never grow.
 void validate(const ModelSpec& spec);
 
 const char* to_string(Preset p);

@@ -1,0 +1,28 @@
+// The online training loop behind `pvm train`: frames -> schedule -> step, with a progress display,
+// a CSV learning log, periodic and final snapshots, clean stop on SIGINT/SIGTERM, and exact resume.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace pvm {
+
+struct TrainOptions {
+  std::string model_path;   // a model spec (new model) ...
+  std::string resume_path;  // ... or a snapshot to continue from (exactly one of the two)
+  std::vector<std::string> data;  // frame sources; empty with --resume = the snapshot's own list
+  int64_t steps = 0;              // steps to run in this invocation
+  int threads = 0;                // 0 = all cores
+  uint64_t seed = 1;
+  std::string out_dir = "runs/train";
+  int64_t snapshot_every = 100000;
+  int64_t log_every = 1000;
+  bool frozen = false;  // run with learning frozen (forward passes and features only)
+  bool progress = true; // a progress bar when stderr is a terminal, plain lines otherwise
+};
+
+// Runs training. Returns the process exit code: 0 when all steps ran, 130 / 143 after a clean stop on
+// SIGINT / SIGTERM (a final snapshot is written first). Throws pvm::Error subclasses for bad input.
+int run_train(const TrainOptions& opt);
+
+}  // namespace pvm

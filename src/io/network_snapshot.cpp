@@ -1,0 +1,130 @@
+// Network <-> snapshot file (see network_snapshot.h).
+#include "pvm/network_snapshot.h"
+
+#include <cstdio>
+#include <cstring>
+
+#include "pvm/errors.h"
+
+namespace pvm {
+
+std::string hex64(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+namespace {
+
+nlohmann::json learning_to_json(const LearningState& l) {
+  return {{"layer_lr", l.layer_lr},
+          {"readout_lr", l.readout_lr},
+          {"lateral_factor", l.lateral_factor},
+          {"feedback_factor", l.feedback_factor},
+          {"frozen", l.frozen}};
+}
+
+const char* kTensors[] = {"params", "state", "published_hidden", "published_readout"};
+
+std::vector<float>* tensor_target(Network& net, int i) {
+  switch (i) {
+    case 0: return &net.params();
+    case 1: return &net.state();
+    case 2: return &net.published_hidden();
+    default: return &net.published_readout();
+  }
+}
+
+}  // namespace
+
+void save_network(const std::string& path, const Network& net, const nlohmann::json& run) {
+  nlohmann::json meta;
+  meta["kind"] = "pvm-network";
+  meta["code_version"] = std::string(PVM_VERSION) + " (" + PVM_GIT_VERSION + ")";
+  meta["spec"] = net.spec().to_json();
+  meta["step"] = net.steps_done();
+  meta["seed"] = net.seed();
+  meta["primed"] = net.primed();
+  meta["learning"] = learning_to_json(net.learning());
+  meta["state_hash"] = hex64(net.state_hash());
+  meta["params_hash"] = hex64(net.params_hash());
+  meta["run"] = run;
+  std::vector<TensorView> views;
+  Network& mnet = const_cast<Network&>(net);  // read-only use: the views only read
+  for (int i = 0; i < 4; ++i) {
+    const std::vector<float>* v = tensor_target(mnet, i);
+    views.push_back({kTensors[i], DType::kF32, {static_cast<int64_t>(v->size())}, v->data()});
+  }
+  write_snapshot_file(path, meta, views);
+}
+
+LoadedNetwork load_network(const std::string& path, int threads) {
+  SnapshotContents c = read_snapshot_file(path);
+  const nlohmann::json& m = c.meta;
+  auto bad = [&](const std::string& why) {
+    return SnapshotError(path + ": " + why + " — the file is damaged or was not written by `pvm train`; use another snapshot");
+  };
+  if (!m.is_object() || m.value("kind", "") != "pvm-network" || !m.contains("spec") || !m.contains("step"))
+    throw bad("the metadata does not describe a pvm network");
+  ModelSpec spec;
+  try {
+    spec = parse_spec(m["spec"], path + " (embedded model spec)");
+  } catch (const SpecError& e) {
+    throw SnapshotError(std::string(e.what()));
+  }
+  LoadedNetwork out;
+  try {
+    out.net = std::make_unique<Network>(spec, m.at("seed").get<uint64_t>(), threads);
+    Network& net = *out.net;
+    for (int i = 0; i < 4; ++i) {
+      const Tensor& t = c.get(kTensors[i]);
+      std::vector<float>* dst = tensor_target(net, i);
+      if (t.dtype != DType::kF32 || t.element_count() != static_cast<int64_t>(dst->size())) {
+        throw SnapshotError(path + ": tensor '" + kTensors[i] + "' has " + std::to_string(t.element_count()) +
+                            " values but the model in its metadata needs " + std::to_string(dst->size()) +
+                            " (wrong model) — the snapshot does not match its own spec; use another snapshot");
+      }
+      std::memcpy(dst->data(), t.bytes.data(), t.bytes.size());
+    }
+    net.set_steps_done(m.at("step").get<int64_t>());
+    net.set_primed(m.value("primed", true));
+    const auto& l = m.at("learning");
+    LearningState ls;
+    ls.layer_lr = l.at("layer_lr").get<std::vector<double>>();
+    ls.readout_lr = l.at("readout_lr").get<double>();
+    ls.lateral_factor = l.at("lateral_factor").get<double>();
+    ls.feedback_factor = l.at("feedback_factor").get<double>();
+    ls.frozen = l.at("frozen").get<bool>();
+    if (ls.layer_lr.size() != net.topology().layers.size()) throw bad("learning rates do not match the layer count");
+    net.learning() = ls;
+  } catch (const nlohmann::json::exception& e) {
+    throw bad(std::string("malformed metadata (") + e.what() + ")");
+  }
+  if (m.contains("state_hash") && m["state_hash"].is_string() && m["state_hash"] != hex64(out.net->state_hash()))
+    throw bad("the state hash in the metadata does not match the tensors");
+  out.meta = m;
+  out.run = m.value("run", nlohmann::json::object());
+  return out;
+}
+
+nlohmann::json snapshot_summary(const std::string& path) {
+  LoadedNetwork ln = load_network(path, 1);
+  nlohmann::json j;
+  j["path"] = path;
+  j["code_version"] = ln.meta.value("code_version", "");
+  j["model"] = ln.net->spec().name;
+  j["preset"] = to_string(ln.net->spec().preset);
+  j["step"] = ln.net->steps_done();
+  j["seed"] = ln.net->seed();
+  j["learning"] = ln.meta["learning"];
+  j["state_hash"] = hex64(ln.net->state_hash());
+  j["params_hash"] = hex64(ln.net->params_hash());
+  j["units"] = ln.net->topology().units.size();
+  j["predictor_params"] = ln.net->topology().predictor_params();
+  j["readout_params"] = ln.net->topology().readout_params();
+  j["run"] = ln.run;
+  j["spec"] = ln.meta["spec"];
+  return j;
+}
+
+}  // namespace pvm

@@ -1,0 +1,260 @@
+// The training loop of `pvm train` (see trainer.h).
+#include "pvm/trainer.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "pvm/errors.h"
+#include "pvm/frames.h"
+#include "pvm/network_snapshot.h"
+#include "pvm/schedule.h"
+
+namespace fs = std::filesystem;
+
+namespace pvm {
+
+namespace {
+
+std::atomic<int> g_stop_signal{0};
+
+extern "C" void on_stop_signal(int sig) { g_stop_signal.store(sig); }
+
+// Installs SIGINT/SIGTERM handlers for the lifetime of the object; the loop polls the flag at step
+// boundaries, so a snapshot being written is always finished first.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal.store(0);
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = 0;
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  int signal() const { return g_stop_signal.load(); }
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {};
+};
+
+void ensure_writable_dir(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir))
+    throw UsageError("cannot create the output folder '" + dir + "': " + (ec ? ec.message() : "not a folder") +
+                     " — choose a writable --out");
+  const std::string probe = (fs::path(dir) / ".pvm_write_test").string();
+  int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0)
+    throw UsageError("cannot write to the output folder '" + dir + "': " + std::strerror(errno) +
+                     " — choose a writable --out");
+  ::close(fd);
+  ::unlink(probe.c_str());
+}
+
+std::string fmt_duration(double s) {
+  if (!(s >= 0) || s > 1e8) return "--";
+  long t = static_cast<long>(s + 0.5);
+  if (t >= 3600) return fmt::format("{}h{:02d}m", t / 3600, static_cast<int>((t % 3600) / 60));
+  if (t >= 60) return fmt::format("{}m{:02d}s", t / 60, static_cast<int>(t % 60));
+  return fmt::format("{}s", t);
+}
+
+struct LogRow {
+  int64_t step;
+  double steps_per_s;
+  std::vector<double> pred, pers;
+};
+
+}  // namespace
+
+int run_train(const TrainOptions& opt) {
+  if (opt.model_path.empty() == opt.resume_path.empty())
+    throw UsageError("give exactly one of --model MODEL.json (a new model) or --resume SNAPSHOT (continue one)");
+  if (opt.steps <= 0) throw UsageError("--steps must be a positive number of steps to run");
+  if (opt.snapshot_every <= 0) throw UsageError("--snapshot-every must be positive");
+  if (opt.log_every <= 0) throw UsageError("--log-every must be positive");
+
+  std::unique_ptr<Network> net;
+  nlohmann::json run = nlohmann::json::object();
+  std::vector<std::string> data = opt.data;
+  if (!opt.resume_path.empty()) {
+    LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
+    net = std::move(ln.net);
+    run = ln.run;
+    if (data.empty() && run.contains("data")) data = run["data"].get<std::vector<std::string>>();
+  } else {
+    ModelSpec spec = load_spec(opt.model_path);
+    net = std::make_unique<Network>(spec, opt.seed, opt.threads);
+  }
+  if (data.empty()) throw UsageError("no --data given: name at least one video, image folder or camera:N");
+  ensure_writable_dir(opt.out_dir);
+
+  const ModelSpec& spec = net->spec();
+  FrameStream frames(data, spec.input_size(), spec.input_channels, Resize::kCubic);
+  int64_t delivered = 0;
+  bool repeat_next = false;
+  if (!opt.resume_path.empty() && run.contains("frames_delivered") && run.value("data", nlohmann::json()) == nlohmann::json(data)) {
+    delivered = run["frames_delivered"].get<int64_t>();
+    if (run.value("repeat_next_frame", false) && delivered > 0) --delivered;  // show that frame again
+    frames.skip_to(delivered);
+  }
+  if (opt.frozen) net->learning().frozen = true;
+
+  const int nl = static_cast<int>(net->topology().layers.size());
+  const fs::path csv_path = fs::path(opt.out_dir) / "train_log.csv";
+  const bool append = !opt.resume_path.empty() && fs::exists(csv_path);
+  std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);
+  if (!csv) throw UsageError("cannot write " + csv_path.string() + " — choose a writable --out");
+  if (!append) {
+    csv << "step,steps_per_s";
+    for (int l = 0; l < nl; ++l) csv << ",lr_L" << l;
+    csv << ",readout_lr";
+    for (int l = 0; l < nl; ++l) csv << ",pred_err_L" << l;
+    for (int l = 0; l < nl; ++l) csv << ",persist_err_L" << l;
+    csv << "\n";
+  }
+
+  auto run_meta = [&] {
+    nlohmann::json r = run;
+    r["data"] = data;
+    r["frames_delivered"] = delivered;
+    r["repeat_next_frame"] = repeat_next;
+    return r;
+  };
+  auto snapshot = [&](const std::string& name) {
+    const std::string path = (fs::path(opt.out_dir) / name).string();
+    save_network(path, *net, run_meta());
+    return path;
+  };
+
+  const bool tty = opt.progress && ::isatty(STDERR_FILENO);
+  StopSignals stop;
+  std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0);
+  int64_t window = 0;
+  std::vector<LogRow> rows;
+  const auto t_start = std::chrono::steady_clock::now();
+  auto t_window = t_start, t_draw = t_start;
+  const int64_t first = net->steps_done();
+  const int64_t last = first + opt.steps;
+  std::string last_snapshot;
+
+  std::printf("pvm train: %s (%s preset), %zu units, %d thread(s), steps %lld..%lld, data: %s\n", spec.name.c_str(),
+              to_string(spec.preset), net->topology().units.size(), net->threads(), static_cast<long long>(first),
+              static_cast<long long>(last), frames.describe().c_str());
+  std::fflush(stdout);
+
+  const cv::Mat* frame = nullptr;
+  while (net->steps_done() < last && stop.signal() == 0) {
+    const int64_t n = net->steps_done();
+    apply_schedule(spec, n, net->learning());
+    // The reference presents frame 0 in steps 0 and 1 (QUIRK, §3.4): compat_first_frame_duplicate.
+    if (!(repeat_next && frame)) {
+      frame = &frames.next();
+      ++delivered;
+    }
+    repeat_next = n == 0 && spec.compat_first_frame_duplicate;
+    net->step(frame->data);
+    const LayerStats& st = net->last_stats();
+    for (int l = 0; l < nl; ++l) {
+      sum_pred[l] += st.prediction_error[l];
+      sum_pers[l] += st.persistence_error[l];
+    }
+    ++window;
+    const int64_t done = net->steps_done();
+    if (done % opt.log_every == 0 || done == last) {
+      const auto now = std::chrono::steady_clock::now();
+      const double secs = std::chrono::duration<double>(now - t_window).count();
+      LogRow row{done, secs > 0 ? window / secs : 0.0, {}, {}};
+      csv << done << "," << fmt::format("{:.2f}", row.steps_per_s);
+      for (int l = 0; l < nl; ++l) csv << "," << net->learning().effective_lr(l);
+      csv << "," << net->learning().effective_readout_lr();
+      for (int l = 0; l < nl; ++l) row.pred.push_back(sum_pred[l] / window);
+      for (int l = 0; l < nl; ++l) row.pers.push_back(sum_pers[l] / window);
+      for (double v : row.pred) csv << "," << fmt::format("{:.6f}", v);
+      for (double v : row.pers) csv << "," << fmt::format("{:.6f}", v);
+      csv << "\n";
+      csv.flush();
+      if (!tty && opt.progress) {
+        std::string errs;
+        for (int l = 0; l < nl; ++l) errs += fmt::format(" L{} {:.4f}/{:.4f}", l, row.pred[l], row.pers[l]);
+        std::printf("step %lld  %.1f steps/s  err/persistence%s\n", static_cast<long long>(done), row.steps_per_s,
+                    errs.c_str());
+        std::fflush(stdout);
+      }
+      rows.push_back(std::move(row));
+      std::fill(sum_pred.begin(), sum_pred.end(), 0.0);
+      std::fill(sum_pers.begin(), sum_pers.end(), 0.0);
+      window = 0;
+      t_window = now;
+    }
+    if (tty) {
+      const auto now = std::chrono::steady_clock::now();
+      if (std::chrono::duration<double>(now - t_draw).count() > 0.25 || done == last) {
+        t_draw = now;
+        const double el = std::chrono::duration<double>(now - t_start).count();
+        const double rate = el > 0 ? (done - first) / el : 0.0;
+        const double frac = static_cast<double>(done - first) / static_cast<double>(opt.steps);
+        const int width = 24, filled = static_cast<int>(frac * width);
+        std::string bar(filled, '#');
+        bar += std::string(width - filled, '.');
+        std::string errs;
+        for (int l = 0; l < std::min(nl, 3); ++l) errs += fmt::format(" L{} {:.4f}", l, st.prediction_error[l]);
+        std::fprintf(stderr, "\r[%s] %5.1f%% %lld/%lld  %.1f steps/s  ETA %s  err%s   ", bar.c_str(), 100 * frac,
+                     static_cast<long long>(done - first), static_cast<long long>(opt.steps), rate,
+                     fmt_duration(rate > 0 ? (last - done) / rate : -1).c_str(), errs.c_str());
+        std::fflush(stderr);
+      }
+    }
+    if (done % opt.snapshot_every == 0 && done != last) {
+      snapshot(fmt::format("snapshot_{:010d}.pvm", done));
+    }
+  }
+  if (tty) std::fprintf(stderr, "\n");
+  const int sig = stop.signal();
+  last_snapshot = snapshot("final.pvm");
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+  // Learning curve summary: at most ~12 evenly spaced rows of the log.
+  if (!rows.empty()) {
+    std::printf("\nlearning curve (mean |prediction error| per layer; persistence baseline 'next = current' in "
+                "brackets)\n");
+    std::printf("%10s", "step");
+    for (int l = 0; l < nl; ++l) std::printf("  %17s", fmt::format("L{}", l).c_str());
+    std::printf("\n");
+    const size_t stride = std::max<size_t>(1, rows.size() / 12);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      if (i % stride != 0 && i + 1 != rows.size()) continue;
+      std::printf("%10lld", static_cast<long long>(rows[i].step));
+      for (int l = 0; l < nl; ++l) std::printf("  %7.4f [%7.4f]", rows[i].pred[l], rows[i].pers[l]);
+      std::printf("\n");
+    }
+  }
+  std::printf("%lld steps in %.1f s (%.1f steps/s); snapshot: %s; log: %s\n",
+              static_cast<long long>(net->steps_done() - first), total,
+              total > 0 ? (net->steps_done() - first) / total : 0.0, last_snapshot.c_str(), csv_path.c_str());
+  if (sig != 0) {
+    std::fprintf(stderr, "pvm train: stopped by %s at step %lld after writing %s — continue with --resume %s\n",
+                 sig == SIGINT ? "SIGINT" : "SIGTERM", static_cast<long long>(net->steps_done()), last_snapshot.c_str(),
+                 last_snapshot.c_str());
+    return 128 + sig;
+  }
+  return 0;
+}
+
+}  // namespace pvm

@@ -1,0 +1,287 @@
+// End-to-end tests of the `pvm` command: help, info, train, resume identity, thread invariance on
+// real video, and every bad-input case of the issue (one-line message, non-zero exit, no core dump,
+// no partial file).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using pvm::test::run_command;
+using pvm::test::source_path;
+using pvm::test::temp_dir;
+
+namespace {
+
+const std::string kPvm = PVM_EXE;
+
+struct Result {
+  int code;
+  std::string out;
+};
+
+Result pvm(const std::string& args) {
+  Result r;
+  r.code = run_command(kPvm + " " + args, r.out);
+  return r;
+}
+
+// A folder of PNG frames with a moving square: real decoding, made by the test.
+std::string make_frames(const std::string& tag, int n = 40) {
+  std::string dir = temp_dir(tag);
+  for (int i = 0; i < n; ++i) {
+    cv::Mat img(48, 64, CV_8UC3, cv::Scalar(40, 60, 80));
+    cv::rectangle(img, cv::Rect((i * 3) % 50, (i * 2) % 34, 14, 14), cv::Scalar(30, 220, 90), -1);
+    char name[32];
+    std::snprintf(name, sizeof name, "/f%04d.png", i);
+    cv::imwrite(dir + name, img);
+  }
+  return dir;
+}
+
+std::string state_hash(const std::string& snap) {
+  Result r = pvm("info " + snap + " --json");
+  EXPECT_EQ(r.code, 0) << r.out;
+  return nlohmann::json::parse(r.out).at("state_hash").get<std::string>();
+}
+
+// Writes a spec derived from a zoo file with some keys replaced.
+std::string derived_spec(const std::string& zoo, const nlohmann::json& changes, const std::string& dir) {
+  std::ifstream in(source_path("model_zoo/" + zoo + ".json"));
+  nlohmann::json j = nlohmann::json::parse(in);
+  for (auto& [k, v] : changes.items()) j[k] = v;
+  std::string path = dir + "/" + zoo + "_derived.json";
+  std::ofstream(path) << j.dump(2);
+  return path;
+}
+
+void expect_clean_failure(const Result& r, const std::string& needle) {
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_LT(r.code, 128) << "killed by a signal: " << r.out;
+  EXPECT_NE(r.out.find(needle), std::string::npos) << "message lacks '" << needle << "': " << r.out;
+  EXPECT_EQ(r.out.find("terminate called"), std::string::npos) << r.out;
+}
+
+TEST(Cli, HelpDocumentsSubcommandsAndFlags) {
+  Result r = pvm("--help");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("info"), std::string::npos);
+  EXPECT_NE(r.out.find("train"), std::string::npos);
+  r = pvm("train --help");
+  EXPECT_EQ(r.code, 0);
+  for (const char* flag : {"--model", "--resume", "--data", "--steps", "--threads", "--seed", "--out", "--snapshot-every",
+                           "--log-every"})
+    EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
+}
+
+TEST(Cli, InfoReferenceGreenBall) {
+  Result r = pvm("info " + source_path("model_zoo/reference_experiment1_green_ball.json"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("350"), std::string::npos);
+  EXPECT_NE(r.out.find("20,372,477"), std::string::npos);
+  EXPECT_NE(r.out.find("1,873,796"), std::string::npos);
+  r = pvm("info --json " + source_path("model_zoo/reference_experiment1_green_ball.json"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["units"], 350);
+  EXPECT_EQ(j["totals"]["predictor_params"], 20372477);
+  EXPECT_EQ(j["totals"]["readout_params"], 1873796);
+}
+
+TEST(Cli, TrainWritesLogAndSnapshotAndResumesBitIdentically) {
+  std::string frames = make_frames("resume_frames");
+  std::string a = temp_dir("resume_a"), b = temp_dir("resume_b");
+  std::string spec = source_path("model_zoo/tiny.json");
+  Result r = pvm("train --model " + spec + " --data " + frames + " --steps 600 --threads 2 --out " + a);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(a + "/final.pvm"));
+  std::ifstream csv(a + "/train_log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find("pred_err_L0"), std::string::npos);
+  EXPECT_NE(header.find("persist_err_L0"), std::string::npos);
+  r = pvm("train --model " + spec + " --data " + frames + " --steps 300 --threads 1 --out " + b);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = pvm("train --resume " + b + "/final.pvm --steps 300 --threads 3 --out " + b + "/cont");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(state_hash(a + "/final.pvm"), state_hash(b + "/cont/final.pvm"));
+  // And the snapshot metadata says where it is.
+  auto j = nlohmann::json::parse(pvm("info --json " + b + "/cont/final.pvm").out);
+  EXPECT_EQ(j["step"], 600);
+}
+
+TEST(Cli, ResumeAcrossTheQuirkFirstFrameDuplicate) {
+  std::string frames = make_frames("quirk_frames");
+  std::string dir = temp_dir("quirk");
+  std::string spec = derived_spec("tiny", {{"compat_first_frame_duplicate", 1}}, dir);
+  ASSERT_EQ(pvm("train --model " + spec + " --data " + frames + " --steps 50 --out " + dir + "/a").code, 0);
+  ASSERT_EQ(pvm("train --model " + spec + " --data " + frames + " --steps 1 --out " + dir + "/b").code, 0);
+  ASSERT_EQ(pvm("train --resume " + dir + "/b/final.pvm --steps 49 --out " + dir + "/c").code, 0);
+  EXPECT_EQ(state_hash(dir + "/a/final.pvm"), state_hash(dir + "/c/final.pvm"));
+}
+
+// Bit-identical results for 1, 2 and 3 threads on real video, tiny and a real-sized model with all
+// layers learning and all context on within the run.
+TEST(Cli, SameStateHashForOneTwoThreeThreadsOnRealVideo) {
+  PVM_REQUIRE_SHARED_DATA(data);
+  std::string video = data + "/unlabeled/opencv_doc/vtest.avi";
+  std::string dir = temp_dir("threads");
+  std::string big = derived_spec("paper_green_ball",
+                                 {{"delay_each_layer_learning", 20},
+                                  {"delay_final_learning_rate", 40},
+                                  {"final_learning_rate_at", 150},
+                                  {"enable_lateral_at", 60},
+                                  {"enable_feedback_at", 90}},
+                                 dir);
+  for (const std::string& spec : {source_path("model_zoo/tiny.json"), big}) {
+    const int steps = spec == big ? 200 : 400;
+    std::string hashes[3];
+    for (int t = 1; t <= 3; ++t) {
+      std::string out = dir + "/t" + std::to_string(t);
+      Result r = pvm("train --model " + spec + " --data " + video + " --steps " + std::to_string(steps) +
+                     " --threads " + std::to_string(t) + " --out " + out);
+      ASSERT_EQ(r.code, 0) << r.out;
+      hashes[t - 1] = state_hash(out + "/final.pvm");
+    }
+    EXPECT_EQ(hashes[0], hashes[1]) << spec;
+    EXPECT_EQ(hashes[0], hashes[2]) << spec;
+  }
+}
+
+// ---- bad input ----
+
+TEST(CliBadInput, MalformedJsonNamesLineAndColumn) {
+  std::string dir = temp_dir("bad_json");
+  std::ofstream(dir + "/m.json") << "{\n  \"layer_shapes\": [4, 2\n  \"hidden_block_size\": 3\n}\n";
+  Result r = pvm("train --model " + dir + "/m.json --data x --steps 1 --out " + dir);
+  expect_clean_failure(r, "m.json:3:");
+}
+
+TEST(CliBadInput, UnknownKeySuggestsTheRightOne) {
+  std::string dir = temp_dir("bad_key");
+  std::string spec = derived_spec("tiny", {{"lateral_radus", 1}}, dir);
+  Result r = pvm("info " + spec);
+  expect_clean_failure(r, "did you mean 'lateral_radius'");
+}
+
+TEST(CliBadInput, WrongTypeAndImpossibleValue) {
+  std::string dir = temp_dir("bad_type");
+  Result r = pvm("info " + derived_spec("tiny", {{"hidden_block_size", "three"}}, dir));
+  expect_clean_failure(r, "hidden_block_size");
+  r = pvm("info " + derived_spec("tiny", {{"layer_shapes", {2, 4}}, {"readout_block_size", {2, 1}}}, dir));
+  expect_clean_failure(r, "layer_shapes");
+  r = pvm("info " + derived_spec("tiny", {{"readout_block_size", {2}}}, dir));
+  expect_clean_failure(r, "readout_block_size");
+}
+
+TEST(CliBadInput, MissingDataPath) {
+  std::string dir = temp_dir("bad_data");
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nope.mp4 --steps 5 --out " + dir);
+  expect_clean_failure(r, "nope.mp4");
+  EXPECT_FALSE(fs::exists(dir + "/final.pvm"));
+}
+
+TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
+  std::string dir = temp_dir("bad_video");
+  std::ofstream(dir + "/empty.avi").close();
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/empty.avi --steps 5 --out " + dir + "/o1");
+  expect_clean_failure(r, "empty.avi");
+  fs::create_directories(dir + "/nothing");
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nothing --steps 5 --out " + dir + "/o2");
+  expect_clean_failure(r, "nothing");
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data camera:97 --steps 5 --out " + dir + "/o3");
+  expect_clean_failure(r, "camera:97");
+}
+
+TEST(CliBadInput, CorruptTruncatedMismatchedAndNonSnapshots) {
+  std::string frames = make_frames("snap_frames", 10);
+  std::string dir = temp_dir("bad_snap");
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 20 --out " + dir).code, 0);
+  std::string good = dir + "/final.pvm";
+  std::ifstream in(good, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  {
+    std::string c = bytes;
+    c[c.size() / 2] ^= 0x5A;
+    std::ofstream(dir + "/corrupt.pvm", std::ios::binary) << c;
+  }
+  std::ofstream(dir + "/trunc.pvm", std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+  Result r = pvm("train --resume " + dir + "/corrupt.pvm --steps 5 --out " + dir + "/o1");
+  expect_clean_failure(r, "corrupt.pvm");
+  r = pvm("train --resume " + dir + "/trunc.pvm --steps 5 --out " + dir + "/o2");
+  expect_clean_failure(r, "trunc.pvm");
+  r = pvm("train --resume " + source_path("model_zoo/tiny.json") + " --steps 5 --out " + dir + "/o3");
+  expect_clean_failure(r, "not a pvm snapshot");
+  r = pvm("train --resume " + good + " --model " + source_path("model_zoo/tiny.json") + " --steps 5 --out " + dir + "/o4");
+  expect_clean_failure(r, "exactly one of --model");
+  r = pvm("info " + dir + "/trunc.pvm");
+  expect_clean_failure(r, "trunc.pvm");
+}
+
+TEST(CliBadInput, UnwritableOutputFolder) {
+  std::string frames = make_frames("unwritable_frames", 5);
+  std::string dir = temp_dir("unwritable");
+  std::ofstream(dir + "/afile") << "x";
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " + dir + "/afile/sub");
+  expect_clean_failure(r, "afile/sub");
+}
+
+TEST(CliBadInput, DiskFullWhileWritingSnapshotLeavesNoPartialFile) {
+  std::string frames = make_frames("full_frames", 5);
+  std::string dir = temp_dir("diskfull");
+  // RLIMIT_FSIZE makes every write past 2 MB fail (EFBIG), as a full disk would (ENOSPC).
+  Result r;
+  r.code = run_command("bash -c 'ulimit -f 2048; exec " + kPvm + " train --model " +
+                           source_path("model_zoo/paper_green_ball.json") + " --data " + frames +
+                           " --steps 2 --threads 1 --out " + dir + "'",
+                       r.out);
+  expect_clean_failure(r, "final.pvm");
+  EXPECT_FALSE(fs::exists(dir + "/final.pvm"));
+  for (auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {
+  std::string frames = make_frames("sigint_frames", 10);
+  std::string dir = temp_dir("sigint");
+  std::string spec = derived_spec("paper_green_ball", {{"layer_shapes", {8, 4, 2, 1}}, {"readout_block_size", {1, 2, 4, 8}},
+                                                       {"enable_readout", {1, 1, 1, 1}}}, dir);
+  pid_t pid = fork();
+  if (pid == 0) {
+    std::string out = dir + "/log.txt";
+    freopen(out.c_str(), "w", stdout);
+    freopen(out.c_str(), "a", stderr);
+    execl(kPvm.c_str(), kPvm.c_str(), "train", "--model", spec.c_str(), "--data", frames.c_str(), "--steps", "100000",
+          "--snapshot-every", "1", "--threads", "1", "--out", (dir + "/run").c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait until snapshots are being written, then interrupt (almost all time is spent writing them).
+  for (int i = 0; i < 200 && !fs::exists(dir + "/run/snapshot_0000000003.pvm"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal";
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  Result r = pvm("info " + dir + "/run/final.pvm");
+  EXPECT_EQ(r.code, 0) << r.out;
+  for (auto& e : fs::directory_iterator(dir + "/run")) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+    if (e.path().extension() == ".pvm") {
+      EXPECT_EQ(pvm("info " + e.path().string()).code, 0) << e.path();
+    }
+  }
+}
+
+}  // namespace
