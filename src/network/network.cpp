@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cmath>
 #include <condition_variable>
-#include <functional>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -33,21 +32,24 @@ struct Network::Pool {
     cv_.notify_all();
     for (auto& t : threads_) t.join();
   }
-  void run(const std::function<void(int)>& fn) {
+  // A plain function pointer and context (no std::function): nothing is allocated per step.
+  using Task = void (*)(void* ctx, int worker);
+  void run(Task fn, void* ctx) {
     if (n_ == 1) {
-      fn(0);
+      fn(ctx, 0);
       return;
     }
     {
       std::lock_guard<std::mutex> lk(mu_);
-      fn_ = &fn;
+      fn_ = fn;
+      ctx_ = ctx;
       pending_ = n_ - 1;
       ++generation_;
     }
     cv_.notify_all();
     std::exception_ptr mine;
     try {
-      fn(0);
+      fn(ctx, 0);
     } catch (...) {
       mine = std::current_exception();
     }
@@ -67,16 +69,18 @@ struct Network::Pool {
   void loop(int w) {
     uint64_t seen = 0;
     for (;;) {
-      const std::function<void(int)>* fn;
+      Task fn;
+      void* ctx;
       {
         std::unique_lock<std::mutex> lk(mu_);
         cv_.wait(lk, [&] { return generation_ != seen; });
         seen = generation_;
         if (quit_) return;
         fn = fn_;
+        ctx = ctx_;
       }
       try {
-        (*fn)(w);
+        fn(ctx, w);
       } catch (...) {
         std::lock_guard<std::mutex> lk(mu_);
         if (!error_) error_ = std::current_exception();
@@ -91,7 +95,8 @@ struct Network::Pool {
   std::vector<std::thread> threads_;
   std::mutex mu_;
   std::condition_variable cv_, done_cv_;
-  const std::function<void(int)>* fn_ = nullptr;
+  Task fn_ = nullptr;
+  void* ctx_ = nullptr;
   uint64_t generation_ = 0;
   int pending_ = 0;
   bool quit_ = false;
@@ -622,10 +627,18 @@ static void size_scratch(const Topology& topo, std::vector<std::unique_ptr<Netwo
 
 void Network::step(const uint8_t* frame, const std::vector<const float*>* teach) {
   if (!primed_) prologue();
-  pool_->run([&](int w) {
-    Scratch& s = *scratch_[w];
-    for (int u = ranges_[w].first; u < ranges_[w].second; ++u) visit(u, frame, teach, s);
-  });
+  struct Ctx {
+    Network* net;
+    const uint8_t* frame;
+    const std::vector<const float*>* teach;
+  } ctx{this, frame, teach};
+  pool_->run(
+      [](void* p, int w) {
+        Ctx& c = *static_cast<Ctx*>(p);
+        Scratch& s = *c.net->scratch_[w];
+        for (int u = c.net->ranges_[w].first; u < c.net->ranges_[w].second; ++u) c.net->visit(u, c.frame, c.teach, s);
+      },
+      &ctx);
   ++step_;
   finish_step();
 }
