@@ -308,3 +308,31 @@ TEST(Options, UnsupportedOptionsAreExplicitErrors) {
 
 }  // namespace
 }  // namespace pvm
+
+namespace pvm {
+namespace {
+
+// Every model of the zoo builds and runs (a few steps with every layer learning and all context on).
+TEST(Zoo, EveryModelBuildsAndSteps) {
+  for (const char* name : {"tiny", "small", "paper_green_ball", "paper_stop_sign", "paper_face", "paper_experiment2",
+                           "reference_experiment1_green_ball", "reference_experiment1_stop_sign",
+                           "reference_experiment1_face", "reference_experiment2", "reference_classic_medium",
+                           "reference_very_deep"}) {
+    ModelSpec s = load_spec(std::string(PVM_SOURCE_DIR) + "/model_zoo/" + name + ".json");
+    Network net(s, 1, 2);
+    set_rates(net, nullptr, 1e-4, 1e-4, 1.0, 1.0);
+    std::mt19937 rng(2);
+    for (int t = 0; t < 3; ++t) {
+      auto f = random_frame(s, rng);
+      auto maps = teach_maps(net, t);
+      std::vector<const float*> ptrs;
+      for (auto& m : maps) ptrs.push_back(m.data());
+      net.step(f.data(), &ptrs);
+    }
+    EXPECT_EQ(net.steps_done(), 3) << name;
+    EXPECT_GT(net.last_stats().prediction_error[0], 0.0) << name;
+  }
+}
+
+}  // namespace
+}  // namespace pvm
