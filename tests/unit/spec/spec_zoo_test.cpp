@@ -19,7 +19,7 @@ const std::vector<std::string> kZoo = {
     "reference_experiment1_green_ball", "reference_experiment1_stop_sign",
     "reference_experiment1_face",       "reference_experiment2",
     "reference_classic_medium",         "reference_very_deep",
-    "tiny",
+    "tiny",                    "small",
 };
 
 std::string zoo(const std::string& name) { return test::source_path("model_zoo/" + name + ".json"); }
