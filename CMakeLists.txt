@@ -24,11 +24,12 @@ set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
 
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio video tracking)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(fmt REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 execute_process(COMMAND git describe --always --dirty --tags
                 WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} OUTPUT_VARIABLE PVM_GIT_VERSION
@@ -50,9 +51,11 @@ target_compile_definitions(pvm_spec PUBLIC PVM_VERSION="${PROJECT_VERSION}" PVM_
 pvm_area(topology pvm_spec)
 pvm_area(unit pvm_topology)
 pvm_area(network pvm_unit Threads::Threads PkgConfig::XXHASH)
-pvm_area(io pvm_network ${OpenCV_LIBS})
+pvm_area(io pvm_network ${OpenCV_LIBS} PkgConfig::LIBZIP)
 target_include_directories(pvm_io PUBLIC ${OpenCV_INCLUDE_DIRS})
-pvm_area(train pvm_io)
+pvm_area(track pvm_io)
+pvm_area(bench pvm_track)
+pvm_area(train pvm_bench)
 
 file(GLOB app_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/pvm/*.cpp)
 add_executable(pvm ${app_srcs})

@@ -3,7 +3,7 @@
 # Usage: scripts/install-deps.sh [--demo]   (--demo also installs opencv-doc, whose sample video the demo trains on)
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config libopencv-dev libopencv-contrib-dev nlohmann-json3-dev libcli11-dev
-      libfmt-dev libxxhash-dev libgtest-dev libgmock-dev libbenchmark-dev ffmpeg)
+      libfmt-dev libxxhash-dev libzip-dev libgtest-dev libgmock-dev libbenchmark-dev ffmpeg)
 if [[ "${1:-}" == "--demo" ]]; then pkgs+=(opencv-doc); fi
 missing=()
 for p in "${pkgs[@]}"; do

@@ -13,6 +13,7 @@
 #include "pvm/topology.h"
 #include "pvm/trainer.h"
 #include "topology/topology_report.h"
+#include "cmd_tracking.h"
 
 namespace {
 
@@ -80,7 +81,51 @@ int main(int argc, char** argv) {
   train->add_option("--snapshot-every", topt.snapshot_every, "write a snapshot every K steps (default 100000)");
   train->add_option("--log-every", topt.log_every, "log (CSV, plain progress lines) every K steps (default 1000)");
   train->add_flag("--frozen", topt.frozen, "run with learning frozen: forward passes and features only");
+  train->add_flag("--supervised", topt.supervised,
+                  "train the readouts too, on labeled sequences (--data: OTB, VOT, TLD, zip export, CSV or pvm "
+                  "format): Experiment 1 with a new model, the predictor learning as its schedule says");
+  train->add_option("--supervised-rate", topt.supervised_rate_override,
+                    "readout learning rate (default: the spec's supervised_rate)");
+  train->add_flag("--prime", topt.prime,
+                  "with --resume and --supervised: Experiment 2 priming, the predictor frozen for good and only the "
+                  "readouts learning");
   train->add_flag("--no-progress", no_progress, "no progress bar or progress lines");
+
+  pvm::BenchOptions bopt;
+  auto* bench = app.add_subcommand("bench", "Benchmark trackers on labeled sequences (PVM_SPEC.md §6): per-sequence "
+                                            "results, summary CSV/JSON, HTML report with plots, PNGs");
+  bench->add_option("--trackers", bopt.trackers,
+                    "comma-separated: pvm:SNAPSHOT, csrt, kcf, mil, tld, medianflow, mosse, boosting, null, center, "
+                    "gt_perturbed, gt, hs, uv, recorded:NAME (NAME.txt beside each sequence)")
+      ->required();
+  bench->add_option("--data", bopt.data, "labeled sequence or dataset folder (OTB, VOT, TLD, zip, CSV, pvm); repeatable")
+      ->required();
+  bench->add_option("--out", bopt.out_dir, "output folder (default runs/bench)");
+  bench->add_option("--protocol", bopt.protocol, "pvm (the paper's: 96x96, presence counts) or otb (one-pass evaluation)");
+  bench->add_option("--resolution", bopt.resolution, "benchmark resolution for --protocol pvm (default 96)");
+  bench->add_option("--settle", bopt.settle, "PVM settle steps per frame (default: the snapshot's spec: paper 4, reference 1)");
+  bench->add_option("--jobs", bopt.jobs, "trackers run in parallel (default 2)");
+  bench->add_flag("--reference-baselines", bopt.reference_baselines,
+                  "center tracker 20% and the reference's perturbed GT instead of the paper's 10% / ±40%");
+  bench->add_flag("--videos", bopt.videos, "also write an annotated video per sequence (GT and every tracker's box)");
+  bench->add_option("--seed", bopt.seed, "seed of randomized baselines (default 1)");
+
+  pvm::TrackOptions kopt;
+  auto* track = app.add_subcommand("track", "Track with a trained PVM on any video or camera");
+  track->add_option("--snapshot", kopt.snapshot, "trained snapshot (.pvm)")->required();
+  track->add_option("--data", kopt.data, "video file, image folder or camera:N")->required();
+  track->add_option("--out", kopt.out_csv, "write boxes (native pixels) as CSV: frame,x,y,w,h,score");
+  track->add_option("--video", kopt.out_video, "write an MP4 with the heatmap overlay and the box");
+  track->add_option("--settle", kopt.settle, "settle steps per frame (default: the spec's)");
+  track->add_option("--resolution", kopt.resolution, "tracking resolution (default 96)");
+  track->add_option("--max-frames", kopt.max_frames, "stop after N frames (default: all; a camera runs until stopped)");
+
+  std::vector<std::string> check_paths;
+  auto* data = app.add_subcommand("data", "Dataset tools");
+  data->require_subcommand(1);
+  auto* check = data->add_subcommand("check", "Validate labeled sequences: frame count vs labels, boxes outside the "
+                                              "image, empty or inverted boxes, unreadable frames");
+  check->add_option("PATH", check_paths, "sequence or dataset folders")->required();
 
   try {
     app.parse(argc, argv);
@@ -89,6 +134,9 @@ int main(int argc, char** argv) {
   }
   try {
     if (*info) return cmd_info(info_path, info_json);
+    if (*bench) return pvm::cmd_bench(bopt);
+    if (*track) return pvm::cmd_track(kopt);
+    if (*check) return pvm::cmd_data_check(check_paths);
     if (*train) {
       topt.progress = !no_progress;
       return pvm::run_train(topt);

@@ -29,8 +29,11 @@ struct LearningState {
   double lateral_factor = 0.0;   // context_factor_lateral (§2.3)
   double feedback_factor = 0.0;  // context_factor_feedback (feedback, two-back, top)
   bool frozen = false;
+  // Experiment 2 priming (§4.3): the predictor never learns (the schedule is not applied either);
+  // only the readouts train.
+  bool predictor_frozen = false;
 
-  double effective_lr(int layer) const { return frozen ? 0.0 : layer_lr.at(layer); }
+  double effective_lr(int layer) const { return frozen || predictor_frozen ? 0.0 : layer_lr.at(layer); }
   double effective_readout_lr() const { return frozen ? 0.0 : readout_lr; }
 };
 

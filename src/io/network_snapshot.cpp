@@ -21,7 +21,8 @@ nlohmann::json learning_to_json(const LearningState& l) {
           {"readout_lr", l.readout_lr},
           {"lateral_factor", l.lateral_factor},
           {"feedback_factor", l.feedback_factor},
-          {"frozen", l.frozen}};
+          {"frozen", l.frozen},
+          {"predictor_frozen", l.predictor_frozen}};
 }
 
 const char* kTensors[] = {"params", "state", "published_hidden", "published_readout"};
@@ -95,6 +96,7 @@ LoadedNetwork load_network(const std::string& path, int threads) {
     ls.lateral_factor = l.at("lateral_factor").get<double>();
     ls.feedback_factor = l.at("feedback_factor").get<double>();
     ls.frozen = l.at("frozen").get<bool>();
+    ls.predictor_frozen = l.value("predictor_frozen", false);
     if (ls.layer_lr.size() != net.topology().layers.size()) throw bad("learning rates do not match the layer count");
     net.learning() = ls;
   } catch (const nlohmann::json::exception& e) {

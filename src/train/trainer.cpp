@@ -18,6 +18,7 @@
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/schedule.h"
+#include "train/feeds.h"
 
 namespace fs = std::filesystem;
 
@@ -106,7 +107,18 @@ int run_train(const TrainOptions& opt) {
   ensure_writable_dir(opt.out_dir);
 
   const ModelSpec& spec = net->spec();
-  FrameStream frames(data, spec.input_size(), spec.input_channels, Resize::kCubic);
+  if (opt.prime && (opt.resume_path.empty() || !opt.supervised))
+    throw UsageError("--prime needs --resume SNAPSHOT and --supervised: it trains only the readouts of a trained model");
+  std::unique_ptr<Feed> feed = opt.supervised ? make_labeled_feed(data, spec, net->topology())
+                                              : make_video_feed(data, spec);
+  Feed& frames = *feed;
+  if (opt.supervised) {
+    const double rate = opt.supervised_rate_override > 0 ? opt.supervised_rate_override : spec.supervised_rate;
+    net->learning().readout_lr = rate;
+  } else if (opt.resume_path.empty()) {
+    net->learning().readout_lr = 0.0;
+  }
+  if (opt.prime) net->learning().predictor_frozen = true;
   int64_t delivered = 0;
   bool repeat_next = false;
   if (!opt.resume_path.empty() && run.contains("frames_delivered") && run.value("data", nlohmann::json()) == nlohmann::json(data)) {
@@ -159,17 +171,18 @@ int run_train(const TrainOptions& opt) {
               static_cast<long long>(last), frames.describe().c_str());
   std::fflush(stdout);
 
-  const cv::Mat* frame = nullptr;
+  const uint8_t* frame = nullptr;
   while (net->steps_done() < last && stop.signal() == 0) {
     const int64_t n = net->steps_done();
-    apply_schedule(spec, n, net->learning());
+    // Priming (Experiment 2) keeps the predictor rates at zero for good: no schedule event applies.
+    if (!net->learning().predictor_frozen) apply_schedule(spec, n, net->learning());
     // The reference presents frame 0 in steps 0 and 1 (QUIRK, §3.4): compat_first_frame_duplicate.
     if (!(repeat_next && frame)) {
-      frame = &frames.next();
+      frame = frames.next();
       ++delivered;
     }
     repeat_next = n == 0 && spec.compat_first_frame_duplicate;
-    net->step(frame->data);
+    net->step(frame, frames.teach());
     const LayerStats& st = net->last_stats();
     for (int l = 0; l < nl; ++l) {
       sum_pred[l] += st.prediction_error[l];

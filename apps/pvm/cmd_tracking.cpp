@@ -1,0 +1,254 @@
+// `pvm bench`, `pvm track` and `pvm data check`: the tracking side of the command line.
+#include "cmd_tracking.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "pvm/dataset.h"
+#include "pvm/errors.h"
+#include "pvm/frames.h"
+#include "pvm/pvm_tracker.h"
+#include "pvm/scoring.h"
+
+namespace fs = std::filesystem;
+
+namespace pvm {
+
+namespace {
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= s.size()) {
+    size_t end = s.find(',', start);
+    if (end == std::string::npos) end = s.size();
+    std::string item = s.substr(start, end - start);
+    if (!item.empty()) out.push_back(item);
+    start = end + 1;
+  }
+  return out;
+}
+
+std::unique_ptr<Tracker> build_tracker(const std::string& name, const BenchOptions& o) {
+  if (name.rfind("pvm:", 0) == 0) return std::make_unique<PvmTracker>(name.substr(4), o.settle, o.threads_per_pvm);
+  TrackerOptions to;
+  to.center_size = o.reference_baselines ? 0.2 : 0.1;
+  to.perturb_reference = o.reference_baselines;
+  to.seed = o.seed;
+  return make_tracker(name, to);
+}
+
+// Draws GT (green) and every tracker's box over each frame of a sequence.
+void write_annotated_video(const std::string& path, const Sequence& seq, const std::vector<SequenceRun*>& runs,
+                           int resolution, bool native) {
+  SequenceFrames frames(seq);
+  cv::Mat raw, img, big;
+  cv::VideoWriter vw;
+  const cv::Scalar colors[] = {{0, 0, 255}, {255, 0, 0}, {0, 200, 255}, {255, 0, 255}, {255, 255, 0},
+                               {0, 128, 255}, {128, 0, 255}, {200, 200, 200}};
+  for (int i = 0; frames.next(raw); ++i) {
+    if (native) {
+      img = raw.clone();
+    } else {
+      cv::resize(raw, img, cv::Size(resolution, resolution), 0, 0, cv::INTER_LINEAR);
+    }
+    const int scale = std::max(1, 384 / std::max(img.cols, 1));
+    cv::resize(img, big, cv::Size(img.cols * scale, img.rows * scale), 0, 0, cv::INTER_NEAREST);
+    auto draw = [&](const MaybeBox& b, const cv::Scalar& c, int thick) {
+      if (b) cv::rectangle(big, cv::Rect(b->x * scale, b->y * scale, b->w * scale, b->h * scale), c, thick);
+    };
+    // A run's frames start at its first_frame (OTB protocol: the priming frame).
+    auto frame_of = [&](const SequenceRun* r) -> const FrameResult* {
+      const int j = i - r->first_frame;
+      return j >= 0 && j < static_cast<int>(r->frames.size()) ? &r->frames[j] : nullptr;
+    };
+    if (!runs.empty())
+      if (const FrameResult* f = frame_of(runs[0])) draw(f->gt, {0, 255, 0}, 3);
+    for (size_t k = 0; k < runs.size(); ++k)
+      if (const FrameResult* f = frame_of(runs[k])) draw(f->out, colors[k % 8], 1);
+    int y = 14;
+    cv::putText(big, "GT", {4, y}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 255, 0}, 1);
+    for (size_t k = 0; k < runs.size(); ++k) {
+      y += 14;
+      cv::putText(big, runs[k]->tracker, {4, y}, cv::FONT_HERSHEY_SIMPLEX, 0.4, colors[k % 8], 1);
+    }
+    if (!vw.isOpened()) {
+      vw.open(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, big.size());
+      if (!vw.isOpened()) throw DataError("cannot write the video " + path + " — check the folder and codec support");
+    }
+    vw.write(big);
+  }
+}
+
+}  // namespace
+
+int cmd_bench(const BenchOptions& o) {
+  const Protocol protocol = o.protocol == "otb" ? Protocol::kOtb : Protocol::kPvm;
+  if (o.protocol != "otb" && o.protocol != "pvm")
+    throw UsageError("--protocol must be 'pvm' (the paper's, §6) or 'otb' (OTB one-pass evaluation)");
+  const std::vector<std::string> names = split_list(o.trackers);
+  if (names.empty()) throw UsageError("--trackers needs at least one tracker, e.g. csrt,kcf,null,center");
+  std::vector<Sequence> seqs;
+  for (const auto& p : o.data)
+    for (auto& s : load_sequences(p)) {
+      if (!s.labeled) throw DataError(s.path + ": has no labels — `pvm bench` needs labeled sequences");
+      seqs.push_back(std::move(s));
+    }
+  if (seqs.empty()) throw UsageError("--data holds no sequence");
+  std::error_code ec;
+  fs::create_directories(o.out_dir, ec);
+  if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
+  // Build every tracker first, so that a bad name or snapshot fails before any work.
+  std::vector<std::unique_ptr<Tracker>> trackers;
+  for (const auto& n : names) trackers.push_back(build_tracker(n, o));
+
+  std::vector<TrackerReport> reports(trackers.size());
+  std::atomic<size_t> next{0};
+  std::mutex print_mu;
+  std::exception_ptr error;
+  auto worker = [&] {
+    for (;;) {
+      const size_t k = next++;
+      if (k >= trackers.size()) return;
+      try {
+        Tracker& tr = *trackers[k];
+        TrackerReport& rep = reports[k];
+        rep.tracker = tr.name();
+        if (auto* p = dynamic_cast<PvmTracker*>(&tr)) rep.training_steps = p->training_steps();
+        const fs::path dir = fs::path(o.out_dir) / "results" / sanitize_file_name(rep.tracker);
+        fs::create_directories(dir);
+        for (const Sequence& seq : seqs) {
+          SequenceRun run = run_sequence(tr, seq, protocol, o.resolution);
+          run.tracker = rep.tracker;
+          write_sequence_result((dir / (sanitize_file_name(seq.name) + ".txt")).string(), run);
+          rep.per_sequence.push_back(score_runs({run}, protocol));
+          rep.runs.push_back(std::move(run));
+          std::lock_guard<std::mutex> lk(print_mu);
+          std::printf("  %-24s %-20s AUC %.3f\n", rep.tracker.c_str(), seq.name.c_str(), rep.per_sequence.back().auc);
+          std::fflush(stdout);
+        }
+        rep.total = score_runs(rep.runs, protocol);
+      } catch (...) {
+        std::lock_guard<std::mutex> lk(print_mu);
+        if (!error) error = std::current_exception();
+        next = trackers.size();
+      }
+    }
+  };
+  const int jobs = std::max(1, std::min<int>(o.jobs, static_cast<int>(trackers.size())));
+  std::printf("pvm bench: %zu tracker(s) on %zu sequence(s), protocol %s, %d job(s)\n", trackers.size(), seqs.size(),
+              o.protocol.c_str(), jobs);
+  std::vector<std::thread> pool;
+  for (int j = 1; j < jobs; ++j) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+
+  write_report(o.out_dir, reports, protocol);
+  if (o.videos) {
+    const fs::path vdir = fs::path(o.out_dir) / "videos";
+    fs::create_directories(vdir);
+    for (size_t s = 0; s < seqs.size(); ++s) {
+      std::vector<SequenceRun*> runs;
+      for (auto& r : reports) runs.push_back(&r.runs[s]);
+      write_annotated_video((vdir / (sanitize_file_name(seqs[s].name) + ".mp4")).string(), seqs[s], runs, o.resolution,
+                            protocol == Protocol::kOtb);
+    }
+  }
+  std::printf("\n%-28s %8s %8s %8s %8s %9s\n", "tracker", "AUC", "P@20", "A@1", "presence", "ms/frame");
+  for (const auto& r : reports)
+    std::printf("%-28s %8.3f %8.3f %8.3f %8.1f %9.2f\n", r.tracker.c_str(), r.total.auc, r.total.precision_at_20,
+                r.total.accuracy_at_1, r.total.presence_score, 1000 * r.total.mean_seconds_per_frame);
+  std::printf("\nreport: %s\n", (fs::path(o.out_dir) / "report.html").c_str());
+  return 0;
+}
+
+int cmd_track(const TrackOptions& o) {
+  PvmTracker tracker(o.snapshot, o.settle, o.threads);
+  auto source = open_frame_source(o.data);
+  std::ofstream csv;
+  if (!o.out_csv.empty()) {
+    csv.open(o.out_csv);
+    if (!csv) throw UsageError("cannot write " + o.out_csv + " — choose a writable --out");
+    csv << "frame,x,y,w,h,score\n";
+  }
+  cv::VideoWriter vw;
+  cv::Mat raw, img;
+  int64_t i = 0, found = 0;
+  for (; source->read(raw) && (o.max_frames <= 0 || i < o.max_frames); ++i) {
+    cv::resize(raw, img, cv::Size(o.resolution, o.resolution), 0, 0, cv::INTER_LINEAR);
+    TrackResult r = tracker.track(img);
+    MaybeBox native;
+    if (r.box) {
+      ++found;
+      const double fx = static_cast<double>(raw.cols) / o.resolution, fy = static_cast<double>(raw.rows) / o.resolution;
+      native = Box{static_cast<int>(r.box->x * fx), static_cast<int>(r.box->y * fy), static_cast<int>(r.box->w * fx),
+                   static_cast<int>(r.box->h * fy)};
+    }
+    if (csv.is_open()) {
+      if (native) {
+        csv << i << "," << native->x << "," << native->y << "," << native->w << "," << native->h << ","
+            << fmt::format("{:.4f}", r.score) << "\n";
+      } else {
+        csv << i << ",,,,," << fmt::format("{:.4f}", r.score) << "\n";
+      }
+    }
+    if (!o.out_video.empty()) {
+      cv::Mat heat, heat_color, overlay;
+      cv::resize(tracker.last_heatmap(), heat, raw.size(), 0, 0, cv::INTER_LINEAR);
+      cv::applyColorMap(heat, heat_color, cv::COLORMAP_JET);
+      cv::Mat base = raw.channels() == 3 ? raw : cv::Mat();
+      if (base.empty()) cv::cvtColor(raw, base, cv::COLOR_GRAY2BGR);
+      cv::addWeighted(base, 0.65, heat_color, 0.35, 0.0, overlay);
+      if (native) cv::rectangle(overlay, cv::Rect(native->x, native->y, native->w, native->h), {0, 255, 0}, 2);
+      if (!vw.isOpened()) {
+        vw.open(o.out_video, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, overlay.size());
+        if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out_video + " — check the path");
+      }
+      vw.write(overlay);
+    }
+  }
+  if (i == 0) throw DataError(o.data + ": yielded no frame");
+  std::printf("pvm track: %lld frames, target found in %lld; %s%s\n", static_cast<long long>(i),
+              static_cast<long long>(found), o.out_csv.empty() ? "" : ("boxes: " + o.out_csv + " ").c_str(),
+              o.out_video.empty() ? "" : ("video: " + o.out_video).c_str());
+  return 0;
+}
+
+int cmd_data_check(const std::vector<std::string>& paths) {
+  int errors = 0, warnings = 0;
+  for (const auto& p : paths) {
+    for (const DataIssue& d : check_sequences(p)) {
+      if (d.line > 0) {
+        std::printf("%s:%d: %s: %s\n", d.file.c_str(), d.line, d.error ? "error" : "warning", d.message.c_str());
+      } else {
+        std::printf("%s: %s: %s\n", d.file.c_str(), d.error ? "error" : "warning", d.message.c_str());
+      }
+      (d.error ? errors : warnings)++;
+    }
+  }
+  if (errors == 0) {
+    size_t n = 0, frames = 0, labeled = 0;
+    for (const auto& p : paths)
+      for (const auto& s : load_sequences(p)) {
+        ++n;
+        frames += s.frame_count;
+        labeled += s.labeled ? 1 : 0;
+      }
+    std::printf("ok: %zu sequence(s), %zu frames, %zu labeled; %d warning(s)\n", n, frames, labeled, warnings);
+    return 0;
+  }
+  std::printf("%d error(s), %d warning(s)\n", errors, warnings);
+  return 1;
+}
+
+}  // namespace pvm
