@@ -42,6 +42,8 @@ struct LearningState {
 struct LayerStats {
   std::vector<double> prediction_error;
   std::vector<double> persistence_error;
+  // Mean |teaching value − readout| over the layer's heatmap, for steps with teaching maps (else 0).
+  std::vector<double> readout_error;
 };
 
 // Offsets of one unit's pieces in the network's arenas (floats).
@@ -162,7 +164,7 @@ class Network {
   bool primed_ = false;
   LearningState learning_;
   LayerStats stats_;
-  std::vector<double> unit_err_, unit_pers_;
+  std::vector<double> unit_err_, unit_pers_, unit_rerr_;
   std::vector<uint8_t> unit_bad_;
   std::vector<std::string> unit_bad_what_;
   std::unique_ptr<Pool> pool_;

@@ -145,6 +145,7 @@ Network::Network(const ModelSpec& spec, uint64_t seed, int threads)
   learning_.layer_lr.assign(topo_.layers.size(), 0.0);
   stats_.prediction_error.assign(topo_.layers.size(), 0.0);
   stats_.persistence_error.assign(topo_.layers.size(), 0.0);
+  stats_.readout_error.assign(topo_.layers.size(), 0.0);
   build_layouts();
   init_weights();
   set_threads(threads);
@@ -236,6 +237,7 @@ void Network::build_layouts() {
   pub_readout_.assign(2 * r, 0.0f);
   unit_err_.assign(nunits, 0.0);
   unit_pers_.assign(nunits, 0.0);
+  unit_rerr_.assign(nunits, 0.0);
   unit_bad_.assign(nunits, 0);
   unit_bad_what_.assign(nunits, std::string());
 
@@ -398,6 +400,14 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
 
   // 1. Readout training on ro(t) against the teaching patch (§2.7, §5.1).
   bool readout_delta = false;
+  unit_rerr_[u] = 0.0;
+  if (teach && !L.readout.empty()) {
+    const int n = ut.readout_layers.back();
+    const float* ro = &state_[L.readout_acts] + L.readout_act_offset[L.readout.size()];
+    double e = 0.0;
+    for (int j = 0; j < n; ++j) e += std::fabs(static_cast<double>(teach[j]) - ro[j]);
+    unit_rerr_[u] = e;
+  }
   if (teach && rlr != 0.0f && !L.readout.empty()) {
     float* ra = &state_[L.readout_acts];
     const size_t KR = L.readout.size();
@@ -584,15 +594,18 @@ void Network::finish_step() {
   const size_t nl = topo_.layers.size();
   for (size_t l = 0; l < nl; ++l) {
     const LayerTopology& LT = topo_.layers[l];
-    double e = 0.0, p = 0.0;
-    long n = 0;
+    double e = 0.0, p = 0.0, r = 0.0;
+    long n = 0, nr = 0;
     for (int u = LT.first_unit; u < LT.first_unit + LT.unit_count; ++u) {
       e += unit_err_[u];
       p += unit_pers_[u];
+      r += unit_rerr_[u];
       n += topo_.units[u].signal_size;
+      nr += static_cast<long>(topo_.units[u].readout_side) * topo_.units[u].readout_side;
     }
     stats_.prediction_error[l] = n ? e / n : 0.0;
     stats_.persistence_error[l] = n ? p / n : 0.0;
+    stats_.readout_error[l] = nr ? r / nr : 0.0;
   }
   for (size_t u = 0; u < unit_bad_.size(); ++u) {
     if (unit_bad_[u]) {

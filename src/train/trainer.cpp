@@ -139,6 +139,7 @@ int run_train(const TrainOptions& opt) {
     csv << ",readout_lr";
     for (int l = 0; l < nl; ++l) csv << ",pred_err_L" << l;
     for (int l = 0; l < nl; ++l) csv << ",persist_err_L" << l;
+    for (int l = 0; l < nl; ++l) csv << ",readout_err_L" << l;
     csv << "\n";
   }
 
@@ -157,7 +158,7 @@ int run_train(const TrainOptions& opt) {
 
   const bool tty = opt.progress && ::isatty(STDERR_FILENO);
   StopSignals stop;
-  std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0);
+  std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0), sum_ro(nl, 0.0);
   int64_t window = 0;
   std::vector<LogRow> rows;
   const auto t_start = std::chrono::steady_clock::now();
@@ -187,6 +188,7 @@ int run_train(const TrainOptions& opt) {
     for (int l = 0; l < nl; ++l) {
       sum_pred[l] += st.prediction_error[l];
       sum_pers[l] += st.persistence_error[l];
+      sum_ro[l] += st.readout_error[l];
     }
     ++window;
     const int64_t done = net->steps_done();
@@ -201,6 +203,7 @@ int run_train(const TrainOptions& opt) {
       for (int l = 0; l < nl; ++l) row.pers.push_back(sum_pers[l] / window);
       for (double v : row.pred) csv << "," << fmt::format("{:.6f}", v);
       for (double v : row.pers) csv << "," << fmt::format("{:.6f}", v);
+      for (int l = 0; l < nl; ++l) csv << "," << fmt::format("{:.6f}", sum_ro[l] / window);
       csv << "\n";
       csv.flush();
       if (!tty && opt.progress) {
@@ -213,6 +216,7 @@ int run_train(const TrainOptions& opt) {
       rows.push_back(std::move(row));
       std::fill(sum_pred.begin(), sum_pred.end(), 0.0);
       std::fill(sum_pers.begin(), sum_pers.end(), 0.0);
+      std::fill(sum_ro.begin(), sum_ro.end(), 0.0);
       window = 0;
       t_window = now;
     }
