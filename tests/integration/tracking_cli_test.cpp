@@ -1,0 +1,186 @@
+// End-to-end tests of the tracking side of `pvm`: supervised training (Experiment 1), readout-only
+// priming (Experiment 2), `pvm bench` with its report, `pvm track`, `pvm data check`.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "pvm/dataset.h"
+#include "pvm/network_snapshot.h"
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using pvm::test::run_command;
+using pvm::test::source_path;
+using pvm::test::temp_dir;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out;
+};
+
+Result pvm_cmd(const std::string& args) {
+  Result r;
+  r.code = run_command(std::string(PVM_EXE) + " " + args, r.out);
+  return r;
+}
+
+// A labeled sequence in pvm's own format: a green disc bouncing over a checkerboard, leaving the
+// frame now and then (absent frames).
+std::string make_labeled(const std::string& tag, int n, int seed) {
+  std::string dir = temp_dir(tag) + "/seq";
+  std::vector<cv::Mat> frames;
+  std::vector<pvm::MaybeBox> boxes;
+  double x = 20, y = 30, vx = 2.3 + seed, vy = 1.3;
+  for (int i = 0; i < n; ++i) {
+    cv::Mat img(72, 96, CV_8UC3);
+    for (int r = 0; r < img.rows; ++r)
+      for (int c = 0; c < img.cols; ++c)
+        img.at<cv::Vec3b>(r, c) = cv::Vec3b(80 + 40 * ((r / 12 + c / 12) % 2), 70, 90);
+    x += vx;
+    y += vy;
+    if (x < -25 || x > 110) vx = -vx;
+    if (y < 5 || y > 65) vy = -vy;
+    cv::circle(img, cv::Point(static_cast<int>(x), static_cast<int>(y)), 9, cv::Scalar(40, 200, 60), -1);
+    cv::Rect vis = cv::Rect(static_cast<int>(x) - 9, static_cast<int>(y) - 9, 19, 19) & cv::Rect(0, 0, 96, 72);
+    frames.push_back(img);
+    boxes.push_back(vis.area() > 30 ? pvm::MaybeBox(pvm::Box{vis.x, vis.y, vis.width, vis.height}) : std::nullopt);
+  }
+  pvm::write_pvm_sequence(dir, "disc" + std::to_string(seed), frames, boxes);
+  return dir;
+}
+
+// Copies of the predictor and readout weights of a snapshot.
+void split_params(const std::string& snap, std::vector<float>& pred, std::vector<float>& readout) {
+  pvm::LoadedNetwork ln = pvm::load_network(snap, 1);
+  const auto& p = ln.net->params();
+  pred.clear();
+  readout.clear();
+  for (const auto& L : ln.net->layouts()) {
+    for (const auto& m : L.predictor) pred.insert(pred.end(), p.begin() + m.w, p.begin() + m.w + size_t(m.rows) * m.cols);
+    for (const auto& m : L.readout)
+      readout.insert(readout.end(), p.begin() + m.w, p.begin() + m.w + size_t(m.rows) * m.cols);
+  }
+}
+
+TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
+  std::string seq = make_labeled("sup_seq", 80, 0);
+  std::string dir = temp_dir("sup_run");
+  std::string tiny = source_path("model_zoo/tiny.json");
+  // A fresh model's weights (0 steps is not allowed, so 1 unsupervised step gives the initial readout).
+  ASSERT_EQ(pvm_cmd("train --model " + tiny + " --data " + seq + "/frames --steps 1 --out " + dir + "/init").code, 0);
+  Result r = pvm_cmd("train --model " + tiny + " --supervised --supervised-rate 0.05 --data " + seq +
+                     " --steps 400 --log-every 100 --out " + dir + "/exp1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream csv(dir + "/exp1/train_log.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find("readout_err_L0"), std::string::npos);
+  std::vector<float> p0, r0, p1, r1, p2, r2;
+  split_params(dir + "/init/final.pvm", p0, r0);
+  split_params(dir + "/exp1/final.pvm", p1, r1);
+  EXPECT_NE(p0, p1) << "Experiment 1: the predictor learns";
+  EXPECT_NE(r0, r1) << "Experiment 1: the readout learns";
+  // Experiment 2: priming trains only the readouts; the predictor does not change at all.
+  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --supervised --supervised-rate 0.02 --data " + seq +
+              " --steps 300 --out " + dir + "/exp2");
+  ASSERT_EQ(r.code, 0) << r.out;
+  split_params(dir + "/exp2/final.pvm", p2, r2);
+  EXPECT_EQ(p1, p2) << "priming must not touch the predictor";
+  EXPECT_NE(r1, r2) << "priming trains the readout";
+  auto info = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/exp2/final.pvm").out);
+  EXPECT_EQ(info["learning"]["predictor_frozen"], true);
+  EXPECT_DOUBLE_EQ(info["learning"]["readout_lr"].get<double>(), 0.02);
+  // Misuse is a clear error.
+  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--prime needs"), std::string::npos) << r.out;
+  r = pvm_cmd("train --model " + tiny + " --supervised --data " + seq + "/frames --steps 5 --out " + dir + "/y");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("no labels"), std::string::npos) << r.out;
+}
+
+TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
+  std::string train = make_labeled("bench_train", 60, 0);
+  std::string test = make_labeled("bench_test", 50, 1);
+  std::string dir = temp_dir("bench_run");
+  std::string tiny = source_path("model_zoo/tiny.json");
+  ASSERT_EQ(pvm_cmd("train --model " + tiny + " --supervised --supervised-rate 0.05 --data " + train +
+                    " --steps 200 --snapshot-every 100 --out " + dir + "/t")
+                .code,
+            0);
+  Result r = pvm_cmd("bench --trackers pvm:" + dir + "/t/snapshot_0000000100.pvm,pvm:" + dir +
+                     "/t/final.pvm,gt,null,center,csrt --data " + test + " --out " + dir + "/b --videos");
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* f : {"report.html", "summary.csv", "summary.json", "per_sequence.csv", "success.png",
+                        "precision.png", "accuracy.png", "training.png"})
+    EXPECT_TRUE(fs::exists(dir + "/b/" + f)) << f;
+  EXPECT_TRUE(fs::exists(dir + "/b/videos/disc1.mp4"));
+  auto j = nlohmann::json::parse(std::ifstream(dir + "/b/summary.json"));
+  // The ground-truth tracker is perfect: IoU 1 on every present frame, TN on every absent one.
+  bool saw_gt = false;
+  for (const auto& t : j["trackers"]) {
+    if (t["tracker"] == "gt") {
+      saw_gt = true;
+      EXPECT_GT(t["total"]["auc"].get<double>(), 0.98) << t.dump();
+      EXPECT_DOUBLE_EQ(t["total"]["accuracy_at_1"].get<double>(), 1.0);
+      EXPECT_EQ(t["total"]["fp"].get<int>(), 0);
+      EXPECT_EQ(t["total"]["fn"].get<int>(), 0);
+    }
+  }
+  EXPECT_TRUE(saw_gt) << j.dump().substr(0, 400);
+  std::string html((std::istreambuf_iterator<char>(std::ifstream(dir + "/b/report.html").rdbuf())), {});
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  // pvm track on a video made from the test frames.
+  cv::VideoWriter vw(dir + "/clip.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 20, cv::Size(96, 72));
+  pvm::SequenceFrames frames(pvm::load_sequences(test)[0]);
+  cv::Mat f;
+  int n = 0;
+  while (frames.next(f)) {
+    vw.write(f);
+    ++n;
+  }
+  vw.release();
+  r = pvm_cmd("track --snapshot " + dir + "/t/final.pvm --data " + dir + "/clip.avi --out " + dir + "/boxes.csv --video " +
+              dir + "/track.mp4");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream boxes(dir + "/boxes.csv");
+  int lines = 0;
+  for (std::string line; std::getline(boxes, line);) ++lines;
+  EXPECT_EQ(lines, n + 1);
+  EXPECT_GT(fs::file_size(dir + "/track.mp4"), 1000u);
+  // Unknown tracker and missing snapshot: clear errors before any work.
+  r = pvm_cmd("bench --trackers csrt,nosuch --data " + test + " --out " + dir + "/c");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("nosuch"), std::string::npos) << r.out;
+  r = pvm_cmd("bench --trackers pvm:" + dir + "/missing.pvm --data " + test + " --out " + dir + "/d");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("missing.pvm"), std::string::npos) << r.out;
+}
+
+TEST(TrackingCli, DataCheckReportsFileAndLine) {
+  std::string good = make_labeled("check_good", 10, 0);
+  Result r = pvm_cmd("data check " + good);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("ok: 1 sequence"), std::string::npos) << r.out;
+  // An OTB folder with one label line too few and an inverted box.
+  std::string bad = temp_dir("check_bad") + "/Seq";
+  fs::create_directories(bad + "/img");
+  for (int i = 1; i <= 4; ++i)
+    cv::imwrite(bad + "/img/" + std::string(i < 10 ? "000" : "00") + std::to_string(i) + ".jpg",
+                cv::Mat(40, 50, CV_8UC3, cv::Scalar(1, 2, 3)));
+  std::ofstream(bad + "/groundtruth_rect.txt") << "1,1,10,10\n2,2,-5,10\n3,3,10,10\n";
+  r = pvm_cmd("data check " + bad);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("groundtruth_rect.txt:2:"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("groundtruth_rect.txt"), std::string::npos) << r.out;
+}
+
+}  // namespace
