@@ -13,6 +13,7 @@
 #include "pvm/topology.h"
 #include "pvm/trainer.h"
 #include "topology/topology_report.h"
+#include "cmd_experiment.h"
 #include "cmd_tracking.h"
 
 namespace {
@@ -127,6 +128,15 @@ int main(int argc, char** argv) {
                                               "image, empty or inverted boxes, unreadable frames");
   check->add_option("PATH", check_paths, "sequence or dataset folders")->required();
 
+  std::string exp_kind, exp_config, exp_out;
+  auto* experiment = app.add_subcommand(
+      "experiment", "Run Experiment 1 (supervised end to end) or 2 (unsupervised pretraining, then readout-only "
+                    "priming): train with snapshots at the listed steps, benchmark every snapshot with all trackers, "
+                    "write the report (docs/experiments.md)");
+  experiment->add_option("KIND", exp_kind, "exp1 or exp2")->required();
+  experiment->add_option("--config", exp_config, "experiment config JSON (see experiments/)")->required();
+  experiment->add_option("--out", exp_out, "output folder (default: the config's \"out\", or runs/KIND_CONFIG)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -135,6 +145,7 @@ int main(int argc, char** argv) {
   try {
     if (*info) return cmd_info(info_path, info_json);
     if (*bench) return pvm::cmd_bench(bopt);
+    if (*experiment) return pvm::cmd_experiment(exp_kind, exp_config, exp_out);
     if (*track) return pvm::cmd_track(kopt);
     if (*check) return pvm::cmd_data_check(check_paths);
     if (*train) {

@@ -16,6 +16,7 @@ struct TrainOptions {
   uint64_t seed = 1;
   std::string out_dir = "runs/train";
   int64_t snapshot_every = 100000;
+  std::vector<int64_t> snapshot_at;  // also write snapshot_<N>.pvm when the step count reaches each N
   int64_t log_every = 1000;
   bool frozen = false;  // run with learning frozen (forward passes and features only)
   // Supervised readout training on labeled sequences (§5.1): the readouts learn at supervised_rate
@@ -26,6 +27,7 @@ struct TrainOptions {
   // (no update at all, no schedule), only the readouts learn.
   bool prime = false;
   bool progress = true; // a progress bar when stderr is a terminal, plain lines otherwise
+  bool quiet = false;   // no learning-curve summary at the end
 };
 
 // Runs training. Returns the process exit code: 0 when all steps ran, 130 / 143 after a clean stop on

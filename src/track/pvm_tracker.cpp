@@ -16,7 +16,10 @@ PvmTracker::PvmTracker(const std::string& snapshot_path, int settle, int threads
   net.learning().frozen = true;
   settle_ = settle > 0 ? settle : net.spec().settle_steps;
   training_steps_ = net.steps_done();
-  name_ = "pvm:" + std::filesystem::path(snapshot_path).stem().string();
+  // Unique within an experiment: "final" snapshots are told apart by their folder.
+  const std::filesystem::path p(snapshot_path);
+  const std::string stem = p.stem().string();
+  name_ = "pvm:" + (stem == "final" && p.has_parent_path() ? p.parent_path().filename().string() + "/" + stem : stem);
 }
 
 void PvmTracker::prime(const cv::Mat& frame, const Box& box) {

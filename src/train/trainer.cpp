@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -238,7 +239,8 @@ int run_train(const TrainOptions& opt) {
         std::fflush(stderr);
       }
     }
-    if (done % opt.snapshot_every == 0 && done != last) {
+    const bool listed = std::find(opt.snapshot_at.begin(), opt.snapshot_at.end(), done) != opt.snapshot_at.end();
+    if ((done % opt.snapshot_every == 0 || listed) && done != last) {
       snapshot(fmt::format("snapshot_{:010d}.pvm", done));
     }
   }
@@ -248,7 +250,7 @@ int run_train(const TrainOptions& opt) {
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 
   // Learning curve summary: at most ~12 evenly spaced rows of the log.
-  if (!rows.empty()) {
+  if (!rows.empty() && !opt.quiet) {
     std::printf("\nlearning curve (mean |prediction error| per layer; persistence baseline 'next = current' in "
                 "brackets)\n");
     std::printf("%10s", "step");

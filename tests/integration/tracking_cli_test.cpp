@@ -184,3 +184,53 @@ TEST(TrackingCli, DataCheckReportsFileAndLine) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
+  std::string train = make_labeled("exp_train", 60, 0);
+  std::string test = make_labeled("exp_test", 40, 1);
+  std::string dir = temp_dir("exp_cfg");
+  nlohmann::json c1 = {{"model", source_path("model_zoo/tiny.json")},
+                       {"snapshots", {100, 200}},
+                       {"train", {train}},
+                       {"test", {test}},
+                       {"supervised_rate", 0.05},
+                       {"trackers", "null,center"},
+                       {"threads", 1}};
+  std::ofstream(dir + "/exp1.json") << c1.dump();
+  Result r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/e1/train/snapshot_0000000100.pvm"));
+  EXPECT_TRUE(fs::exists(dir + "/e1/train/final.pvm"));
+  auto j = nlohmann::json::parse(std::ifstream(dir + "/e1/bench/summary.json"));
+  EXPECT_EQ(j["trackers"].size(), 4u);  // null, center and two snapshots
+  EXPECT_TRUE(fs::exists(dir + "/e1/bench/training.png"));
+  // Running it again reuses the finished training stage.
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
+
+  nlohmann::json c2 = {{"model", source_path("model_zoo/tiny.json")},
+                       {"snapshots", {100, 150}},
+                       {"pretrain", {train + "/frames"}},
+                       {"prime", {train}},
+                       {"prime_rates", {0.05, 0.01}},
+                       {"prime_steps", 50},
+                       {"test", {test}},
+                       {"trackers", "null"},
+                       {"threads", 1}};
+  std::ofstream(dir + "/exp2.json") << c2.dump();
+  r = pvm_cmd("experiment exp2 --config " + dir + "/exp2.json --out " + dir + "/e2");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/e2/bench_rate_0.05/report.html"));
+  EXPECT_TRUE(fs::exists(dir + "/e2/bench_rate_0.01/report.html"));
+  EXPECT_TRUE(fs::exists(dir + "/e2/prime_rate_0.01_from_0000000150/final.pvm"));
+  // Config errors name the file and the key.
+  std::ofstream(dir + "/bad.json") << R"({"model": "x.json", "snapshot": [1]})";
+  r = pvm_cmd("experiment exp1 --config " + dir + "/bad.json");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("unknown key 'snapshot'"), std::string::npos) << r.out;
+}
+
+}  // namespace
