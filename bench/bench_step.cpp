@@ -4,19 +4,37 @@
 #include <benchmark/benchmark.h>
 
 #include <random>
+#include <thread>
 
 #include "pvm/network.h"
 #include "pvm/spec.h"
 
 namespace {
 
-const char* kModels[] = {"paper_green_ball", "reference_experiment1_green_ball", "tiny"};
+const char* kModels[] = {"paper_green_ball", "reference_experiment1_green_ball", "tiny", "paper_green_ball"};
+
+// Model 3 is paper_green_ball with hidden 10×10 instead of 7×7: about 4× the parameters.
+pvm::ModelSpec model_spec(int index) {
+  pvm::ModelSpec spec = pvm::load_spec(std::string(PVM_SOURCE_DIR) + "/model_zoo/" + kModels[index] + ".json");
+  if (index == 3) {
+    spec.hidden_block_size = 10;
+    spec.name = "paper_green_ball_h100";
+  }
+  return spec;
+}
+
+// The least memory traffic a step can have: every trainable number (weight and momentum) read and
+// written once when learning (16 bytes per parameter), every weight read once when frozen (4 bytes).
+double min_bytes_per_step(const pvm::Topology& t, bool learning) {
+  const double params = static_cast<double>(t.predictor_params() + t.readout_params());
+  return learning ? 16.0 * params : 4.0 * params;
+}
 
 void BM_Step(benchmark::State& state) {
-  const char* model = kModels[state.range(0)];
   const int threads = static_cast<int>(state.range(1));
   const bool learning = state.range(2) != 0;
-  pvm::ModelSpec spec = pvm::load_spec(std::string(PVM_SOURCE_DIR) + "/model_zoo/" + model + ".json");
+  pvm::ModelSpec spec = model_spec(static_cast<int>(state.range(0)));
+  const std::string model = spec.name;
   pvm::Network net(spec, 1, threads);
   auto& L = net.learning();
   for (auto& lr : L.layer_lr) lr = learning ? 1e-5 : 0.0;
@@ -33,12 +51,48 @@ void BM_Step(benchmark::State& state) {
   for (auto _ : state) net.step(frames[i++ % 8].data());
   state.SetItemsProcessed(state.iterations());
   state.counters["params"] = static_cast<double>(net.topology().predictor_params() + net.topology().readout_params());
-  state.SetLabel(std::string(model) + (learning ? " learning" : " frozen") + " threads=" + std::to_string(threads));
+  const double bytes = min_bytes_per_step(net.topology(), learning);
+  state.counters["min_bytes_per_step"] = bytes;
+  state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel(model + (learning ? " learning" : " frozen") + " threads=" + std::to_string(threads));
 }
+
+// The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write) and a read-modify-write
+// stream like the momentum update (w += m = s·m + t·a, 16 bytes per element: read and write two
+// arrays), over arrays far larger than the caches, split across `threads` threads.
+void stream_kernel(benchmark::State& state, bool rmw) {
+  const int threads = static_cast<int>(state.range(0));
+  const size_t n = size_t(1) << 25;  // 32 Mi floats = 128 MiB per array
+  std::vector<float> a(n, 1.0f), b(n, 2.0f), c(n, 0.5f);
+  auto work = [&](size_t lo, size_t hi) {
+    if (rmw) {
+      for (size_t i = lo; i < hi; ++i) {
+        const float m = 0.5f * b[i] + 1e-6f * c[0];
+        b[i] = m;
+        a[i] += m;
+      }
+    } else {
+      for (size_t i = lo; i < hi; ++i) a[i] = b[i] + 0.5f * c[i];
+    }
+  };
+  for (auto _ : state) {
+    std::vector<std::thread> ts;
+    for (int t = 1; t < threads; ++t) ts.emplace_back(work, n * t / threads, n * (t + 1) / threads);
+    work(0, n / threads);
+    for (auto& t : ts) t.join();
+    benchmark::ClobberMemory();
+  }
+  const double bytes = static_cast<double>(n) * (rmw ? 16.0 : 12.0);
+  state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+void BM_Triad(benchmark::State& state) { stream_kernel(state, false); }
+void BM_ReadModifyWrite(benchmark::State& state) { stream_kernel(state, true); }
+BENCHMARK(BM_Triad)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
+BENCHMARK(BM_ReadModifyWrite)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
 
 BENCHMARK(BM_Step)
     ->ArgNames({"model", "threads", "learning"})
-    ->ArgsProduct({{0, 1}, {1, 2}, {1, 0}})
+    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0}})
     ->Args({2, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
