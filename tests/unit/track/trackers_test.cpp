@@ -313,7 +313,8 @@ TEST(RecordedTracker, ReadsTldBoxesAndScalesThem) {
   auto t = pvm::make_tracker("recorded:mine");
   t->begin_sequence(recorded_sequence(dir, 4));
   const cv::Mat f = gray_frame(160, 120);  // half the native 320x240
-  const std::vector<MaybeBox> want = {Box{5, 10, 50, 25}, std::nullopt, Box{0, 0, 160, 120}, Box{2, 3, 5, 5}};
+  // The dataset reader rounds corners to the nearest pixel: 5.5,6,15.5,17 -> (6,6,10,11) native -> (3,3,5,5).
+  const std::vector<MaybeBox> want = {Box{5, 10, 50, 25}, std::nullopt, Box{0, 0, 160, 120}, Box{3, 3, 5, 5}};
   // With the frame index given by the benchmark (priming at frame 2 here) ...
   t->prime(f, Box{0, 0, 1, 1});
   for (int i : {2, 3, 0, 1}) {
@@ -358,8 +359,11 @@ TEST(RecordedTracker, ErrorsNameTheFile) {
   }
   write_file(dir + "/long.txt", "1,2,3,4\n1,2,3,4\n1,2,3,4\n");
   EXPECT_THROW(pvm::make_tracker("recorded:long")->begin_sequence(recorded_sequence(dir, 2)), pvm::DataError);
+  // An inverted box (x2 < x1) in a recorded output reads as "absent", as the dataset reader does.
   write_file(dir + "/inverted.txt", "10,2,3,4\n");
-  EXPECT_THROW(pvm::make_tracker("recorded:inverted")->begin_sequence(recorded_sequence(dir, 1)), pvm::DataError);
+  auto inv = pvm::make_tracker("recorded:inverted");
+  inv->begin_sequence(recorded_sequence(dir, 1));
+  EXPECT_FALSE(inv->track(gray_frame(320, 240)).box);
   write_file(dir + "/word.txt", "1,2,x,4\n");
   EXPECT_THROW(pvm::make_tracker("recorded:word")->begin_sequence(recorded_sequence(dir, 1)), pvm::DataError);
   fs::remove_all(dir);
