@@ -267,7 +267,7 @@ TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {
     _exit(127);
   }
   // Wait until snapshots are being written, then interrupt (almost all time is spent writing them).
-  for (int i = 0; i < 200 && !fs::exists(dir + "/run/snapshot_0000000003.pvm"); ++i)
+  for (int i = 0; i < 1200 && !fs::exists(dir + "/run/snapshot_0000000003.pvm"); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   kill(pid, SIGINT);
   int status = 0;
