@@ -68,6 +68,9 @@ struct UnitLayout {
   size_t state_begin = 0, state_end = 0;
   size_t readout_pub = 0;  // offset in the published readout buffer (r*r floats)
   double cost = 0.0;       // relative work, for the thread partition
+  // W0 rows of the context: laterals [lateral_rows_begin, lateral_rows_end), then the blocks scaled by
+  // the feedback factor up to other_rows_end.
+  int lateral_rows_begin = 0, lateral_rows_end = 0, other_rows_end = 0;
 };
 
 class Network {
@@ -120,6 +123,14 @@ class Network {
   void set_steps_done(int64_t n) { step_ = n; }
   bool primed() const { return primed_; }
   void set_primed(bool p) { primed_ = p; }
+  // Whether the lateral / feedback factor has been non-zero in any step so far. While it has not,
+  // the W0 rows of those context blocks are skipped in training (exactly: see unit_math.h).
+  bool lateral_ever_on() const { return lateral_ever_on_; }
+  bool feedback_ever_on() const { return feedback_ever_on_; }
+  void set_context_ever_on(bool lateral, bool feedback) {
+    lateral_ever_on_ = lateral;
+    feedback_ever_on_ = feedback;
+  }
   const std::vector<UnitLayout>& layouts() const { return layouts_; }
 
   // 64-bit hash (XXH3) of all learned and dynamic state: params, momenta, unit state, published
@@ -162,6 +173,7 @@ class Network {
   size_t readout_pub_total_ = 0;
   int64_t step_ = 0;
   bool primed_ = false;
+  bool lateral_ever_on_ = false, feedback_ever_on_ = false;
   LearningState learning_;
   LayerStats stats_;
   std::vector<double> unit_err_, unit_pers_, unit_rerr_;

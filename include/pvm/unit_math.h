@@ -49,13 +49,17 @@ void update_matrix(const MatrixView& W, const float* a, const float* delta, floa
 // Fused single visit of a matrix: the update above with (a_train, delta), then the forward
 // pre-activation acc[j] = sum_i a_new[i] * W_new[i][j] with the freshly updated weights. Computes the
 // same numbers as update_matrix followed by forward_matrix (same operation order), touching W once.
+// Rows [skip_begin, skip_end) are left untouched: the caller guarantees that there a_train = a_new = 0
+// and the momentum is +0, where the update provably changes nothing (context blocks whose factor has
+// been 0 since the start; their weights keep their initial values, §2.3).
 void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta,
-                                float mu, const float* a_new, float* acc);
+                                float mu, const float* a_new, float* acc, int skip_begin = 0, int skip_end = 0);
 
 // Two momentum updates in a row (the reference's intended v1 readout-error backprop applies a second
 // update of W0, §2.8), then the forward pre-activation with the final weights. One pass over W.
 void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1,
-                                 const float* delta2, float eta, float mu, const float* a_new, float* acc);
+                                 const float* delta2, float eta, float mu, const float* a_new, float* acc,
+                                 int skip_begin = 0, int skip_end = 0);
 
 // Backprop through W (old weights) then update W: err[i] = sum_j W_old[i][j]*delta[j] for
 // i < rows_needed, then the momentum update. One pass over W.

@@ -46,6 +46,7 @@ void save_network(const std::string& path, const Network& net, const nlohmann::j
   meta["step"] = net.steps_done();
   meta["seed"] = net.seed();
   meta["primed"] = net.primed();
+  meta["context_ever_on"] = {{"lateral", net.lateral_ever_on()}, {"feedback", net.feedback_ever_on()}};
   meta["learning"] = learning_to_json(net.learning());
   meta["state_hash"] = hex64(net.state_hash());
   meta["params_hash"] = hex64(net.params_hash());
@@ -89,6 +90,9 @@ LoadedNetwork load_network(const std::string& path, int threads) {
     }
     net.set_steps_done(m.at("step").get<int64_t>());
     net.set_primed(m.value("primed", true));
+    // Absent (older writers): assume the context has been on, which never skips a row.
+    const nlohmann::json ce = m.value("context_ever_on", nlohmann::json::object());
+    net.set_context_ever_on(ce.value("lateral", true), ce.value("feedback", true));
     const auto& l = m.at("learning");
     LearningState ls;
     ls.layer_lr = l.at("layer_lr").get<std::vector<double>>();

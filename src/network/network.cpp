@@ -229,6 +229,12 @@ void Network::build_layouts() {
     L.readout_pub = r;
     r += static_cast<size_t>(ut.readout_side) * ut.readout_side;
     L.cost = static_cast<double>(L.param_end - L.param_begin) + 4.0 * static_cast<double>(L.ring_stride);
+    const int H = topo_.hidden_size;
+    L.lateral_rows_begin = ut.features_per_block * ut.signal_size;
+    int lat = 0;
+    for (const ContextSource& c : ut.context) lat += c.kind == ContextKind::kLateral ? 1 : 0;
+    L.lateral_rows_end = L.lateral_rows_begin + lat * H;
+    L.other_rows_end = L.lateral_rows_begin + static_cast<int>(ut.context.size()) * H;
   }
   params_.assign(p, 0.0f);
   state_.assign(s, 0.0f);
@@ -460,12 +466,27 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
   // 3. W0: update (if training) and, on the fast path, the forward pre-activation of step t+1.
   MatrixView W0 = view(L.predictor[0]);
   float* h_new = a_new + L.act_offset[1];
+  // Context rows whose factor has been 0 in every step so far (inputs 0 now and before, momentum +0):
+  // the update leaves them exactly as they are, so they are skipped.
+  const bool fb_now = learning_.feedback_factor != 0.0, lat_now = learning_.lateral_factor != 0.0;
+  const bool skip_lat = !lateral_ever_on_ && !lat_now, skip_fb = !feedback_ever_on_ && !fb_now;
+  int skip_begin = 0, skip_end = 0;
+  if (skip_lat && skip_fb) {
+    skip_begin = L.lateral_rows_begin;
+    skip_end = L.other_rows_end;
+  } else if (skip_fb) {
+    skip_begin = L.lateral_rows_end;
+    skip_end = L.other_rows_end;
+  } else if (skip_lat) {
+    skip_begin = L.lateral_rows_begin;
+    skip_end = L.lateral_rows_end;
+  }
   if (fused) {
     if (train && second_update) {
       update2_then_forward_matrix(W0, a_train, s.delta[1].data(), s.readout_hidden_delta.data(), lr, mu, a_new,
-                                  s.acc.data());
+                                  s.acc.data(), skip_begin, skip_end);
     } else if (train) {
-      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data());
+      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_begin, skip_end);
     } else {
       preactivate_matrix(a_new, W0, s.acc.data());
     }
@@ -653,6 +674,8 @@ void Network::step(const uint8_t* frame, const std::vector<const float*>* teach)
       },
       &ctx);
   ++step_;
+  lateral_ever_on_ |= learning_.lateral_factor != 0.0;
+  feedback_ever_on_ |= learning_.feedback_factor != 0.0;
   finish_step();
 }
 
@@ -688,6 +711,8 @@ void Network::step_three_phase(const uint8_t* frame, const std::vector<const flo
   prev_lr_.resize(topo_.layers.size());
   for (size_t l = 0; l < topo_.layers.size(); ++l) prev_lr_[l] = learning_.effective_lr(static_cast<int>(l));
   ++step_;
+  lateral_ever_on_ |= learning_.lateral_factor != 0.0;
+  feedback_ever_on_ |= learning_.feedback_factor != 0.0;
   finish_step();
 }
 

@@ -45,10 +45,14 @@ void update_matrix(const MatrixView& W, const float* a, const float* delta, floa
 }
 
 void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta,
-                                float mu, const float* a_new, float* acc) {
+                                float mu, const float* a_new, float* acc, int skip_begin, int skip_end) {
   const int cols = W.cols;
   for (int j = 0; j < cols; ++j) acc[j] = 0.0f;
   for (int i = 0; i < W.rows; ++i) {
+    if (i == skip_begin && skip_end > skip_begin) {
+      i = skip_end - 1;
+      continue;
+    }
     const float g = eta * a_train[i];
     const float an = a_new[i];
     float* __restrict w = W.w + static_cast<size_t>(i) * cols;
@@ -72,10 +76,15 @@ void update_then_forward_matrix(const MatrixView& W, const float* a_train, const
 }
 
 void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1,
-                                 const float* delta2, float eta, float mu, const float* a_new, float* acc) {
+                                 const float* delta2, float eta, float mu, const float* a_new, float* acc,
+                                 int skip_begin, int skip_end) {
   const int cols = W.cols;
   for (int j = 0; j < cols; ++j) acc[j] = 0.0f;
   for (int i = 0; i < W.rows; ++i) {
+    if (i == skip_begin && skip_end > skip_begin) {
+      i = skip_end - 1;
+      continue;
+    }
     const float g = eta * a_train[i];
     const float an = a_new[i];
     float* __restrict w = W.w + static_cast<size_t>(i) * cols;

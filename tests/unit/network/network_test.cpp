@@ -157,7 +157,7 @@ TEST(Parity, Autoencoder) {
 
 // DESIGN.md: the single-visit order computes exactly what the three-phase order computes.
 TEST(StepOrder, SingleVisitEqualsThreePhaseBitForBit) {
-  for (int variant = 0; variant < 3; ++variant) {
+  for (int variant = 0; variant < 5; ++variant) {
     ModelSpec s = small_spec();
     if (variant == 1) {
       s.readout_mode = ReadoutMode::kMlp;
@@ -167,13 +167,22 @@ TEST(StepOrder, SingleVisitEqualsThreePhaseBitForBit) {
       s.predict_two_steps = true;
       s.readout_backprop = false;
     }
+    // Variants 3 and 4: the context starts off and turns on later (lateral first, or feedback
+    // first), so the fast path skips the still-silent context rows of W0 and must still agree.
+    const double f0 = variant >= 3 ? 0.0 : 1.0;
     Network a(s, 3, 2), b(s, 3, 1);
-    set_rates(a, nullptr, 0.01, 0.02, 1.0, 1.0);
-    set_rates(b, nullptr, 0.01, 0.02, 1.0, 1.0);
+    set_rates(a, nullptr, 0.01, 0.02, f0, f0);
+    set_rates(b, nullptr, 0.01, 0.02, f0, f0);
     for (int t = 0; t < 30; ++t) {
       if (t == 10) {  // a schedule-like change between steps
         a.learning().layer_lr[1] = 0.0;
         b.learning().layer_lr[1] = 0.0;
+      }
+      if (variant >= 3 && t == (variant == 3 ? 8 : 17)) {
+        a.learning().lateral_factor = b.learning().lateral_factor = 1.0;
+      }
+      if (variant >= 3 && t == (variant == 3 ? 17 : 8)) {
+        a.learning().feedback_factor = b.learning().feedback_factor = 1.0;
       }
       auto f = moving_frame(s, t);
       auto maps = teach_maps(a, t);
