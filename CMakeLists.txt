@@ -64,6 +64,14 @@ if(TARGET CLI11::CLI11)
   target_link_libraries(pvm PRIVATE CLI11::CLI11)
 endif()
 
+# The edges (DESIGN.md): the virtual world and the serving layer depend on the core, never the reverse.
+# Each has its own CMake file, which defines pvm_<area> and links it into the pvm executable.
+foreach(edge sim serve)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/cmake/${edge}.cmake)
+    include(${CMAKE_SOURCE_DIR}/cmake/${edge}.cmake)
+  endif()
+endforeach()
+
 enable_testing()
 find_package(GTest REQUIRED)
 # One test program per area: tests/unit/<area>/*.cpp -> test_<area>, linked against that area only, so

@@ -4,6 +4,10 @@
 set -euo pipefail
 pkgs=(build-essential cmake pkg-config libopencv-dev libopencv-contrib-dev nlohmann-json3-dev libcli11-dev
       libfmt-dev libxxhash-dev libzip-dev libgtest-dev libgmock-dev libbenchmark-dev ffmpeg)
+# Virtual world (src/sim): MuJoCo 2.2.2, rendered headless through OSMesa (or EGL surfaceless).
+pkgs+=(libmujoco-dev libosmesa6-dev libegl-dev)
+# Console and dashboard (src/serve): cpp-httplib; the dashboard's browser test drives Debian's chromium.
+pkgs+=(libcpp-httplib-dev chromium)
 if [[ "${1:-}" == "--demo" ]]; then pkgs+=(opencv-doc); fi
 missing=()
 for p in "${pkgs[@]}"; do

@@ -1,4 +1,5 @@
-// The `pvm` command line: subcommands over the library (info, train).
+// The `pvm` command line: subcommands over the library (info, train, bench, track, data, experiment; the
+// others are added by the cmd_*.cpp files through commands.h).
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -14,6 +15,7 @@
 #include "pvm/trainer.h"
 #include "topology/topology_report.h"
 #include "cmd_experiment.h"
+#include "commands.h"
 #include "cmd_tracking.h"
 
 namespace {
@@ -137,6 +139,11 @@ int main(int argc, char** argv) {
   experiment->add_option("--config", exp_config, "experiment config JSON (see experiments/)")->required();
   experiment->add_option("--out", exp_out, "output folder (default: the config's \"out\", or runs/KIND_CONFIG)");
 
+  std::vector<pvm::Subcommand> more;
+  pvm::add_sim_commands(app, more);
+  pvm::add_serve_commands(app, more);
+  pvm::add_speed_commands(app, more);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -148,6 +155,8 @@ int main(int argc, char** argv) {
     if (*experiment) return pvm::cmd_experiment(exp_kind, exp_config, exp_out);
     if (*track) return pvm::cmd_track(kopt);
     if (*check) return pvm::cmd_data_check(check_paths);
+    for (const auto& c : more)
+      if (*c.sub) return c.run();
     if (*train) {
       topt.progress = !no_progress;
       return pvm::run_train(topt);
