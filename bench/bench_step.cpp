@@ -8,6 +8,7 @@
 
 #include "pvm/network.h"
 #include "pvm/spec.h"
+#include "pvm/unit_math.h"
 
 namespace {
 
@@ -85,6 +86,33 @@ void stream_kernel(benchmark::State& state, bool rmw) {
   const double bytes = static_cast<double>(n) * (rmw ? 16.0 : 12.0);
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
+// One kernel alone over many matrices of one shape (in × out, 128 MiB of weights + momenta in all):
+// the fused update-then-forward of W0 (arg 2 = 0) or the backprop-then-update of W1 / readouts (1),
+// or the forward pass alone (2). Shows what the kernel reaches against the streams above.
+void BM_Kernel(benchmark::State& state) {
+  const int in = static_cast<int>(state.range(0)), out = static_cast<int>(state.range(1));
+  const int kind = static_cast<int>(state.range(2));
+  const size_t per = static_cast<size_t>(in) * out;
+  const size_t count = (size_t(64) << 20) / 4 / per;
+  std::vector<float> w(per * count, 0.01f), m(per * count, 0.0f), a(in, 0.5f), an(in, 0.25f), d(out, 0.1f),
+      acc(out), err(in);
+  for (auto _ : state) {
+    for (size_t c = 0; c < count; ++c) {
+      pvm::MatrixView V{&w[c * per], &m[c * per], in, out};
+      if (kind == 0) pvm::update_then_forward_matrix(V, a.data(), d.data(), 1e-6f, 0.5f, an.data(), acc.data());
+      else if (kind == 1) pvm::backprop_then_update_matrix(V, a.data(), d.data(), 1e-6f, 0.5f, err.data(), in - 1);
+      else pvm::preactivate_matrix(an.data(), V, acc.data());
+    }
+    benchmark::DoNotOptimize(acc.data());
+    benchmark::ClobberMemory();
+  }
+  const double bytes = static_cast<double>(per * count) * (kind == 2 ? 4.0 : 16.0);
+  state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel(std::string(pvm::kernels_name()));
+}
+BENCHMARK(BM_Kernel)->ArgNames({"in", "out", "kind"})->Args({700, 49, 0})->Args({50, 75, 1})->Args({700, 49, 2})
+    ->Args({50, 75, 2})->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
+
 void BM_Triad(benchmark::State& state) { stream_kernel(state, false); }
 void BM_ReadModifyWrite(benchmark::State& state) { stream_kernel(state, true); }
 BENCHMARK(BM_Triad)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);

@@ -48,11 +48,13 @@ struct LayerStats {
 
 // Offsets of one unit's pieces in the network's arenas (floats).
 struct UnitLayout {
+  // A weight matrix, output-major (see MatrixView): `out` rows of `in` floats, the bias input last.
   struct Mat {
     size_t w = 0;  // offset of W in params
     size_t m = 0;  // offset of the momentum buffer in params
-    int rows = 0;
-    int cols = 0;
+    int in = 0;    // inputs + 1
+    int out = 0;
+    size_t size() const { return static_cast<size_t>(in) * out; }
   };
   std::vector<Mat> predictor;  // one per predictor layer transition
   std::vector<Mat> readout;

@@ -1,20 +1,24 @@
 // Unit maths, fast path (float32): activations and the matrix kernels of one MLP layer
-// (PVM_SPEC.md §2.4–§2.7). Weight matrices are row-major with rows = inputs including the bias row
-// and cols = outputs, so forward, backprop and the rank-1 update all stream rows contiguously.
+// (PVM_SPEC.md §2.4–§2.7), with SIMD implementations chosen at run time.
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "pvm/spec.h"
 
 namespace pvm {
 
-// One weight matrix with its momentum buffer (same shape, same layout).
+// One weight matrix with its momentum buffer (same shape, same layout). Output-major: `out` rows of
+// `in` floats, row j holding the weights from every input (bias last) into output j, so every kernel
+// streams long contiguous rows (the forward pass is a dot product per output, the update an axpy).
 struct MatrixView {
   float* w = nullptr;
   float* m = nullptr;
-  int rows = 0;  // inputs + 1 (bias row last)
-  int cols = 0;  // outputs
+  int in = 0;   // inputs + 1 (bias input last)
+  int out = 0;  // outputs
+  float& at(int input, int output) const { return w[static_cast<size_t>(output) * in + input]; }
 };
 
 // §2.4: rational "polynomial" sigmoid y = s / (2(|s|+1)) + 0.5, or logistic y = 1/(1+e^-s).
@@ -34,37 +38,54 @@ inline float activation_derivative(float y, Activation a) {
   return 1.0f / (2.0f * d * d);
 }
 
-// out[j] = f(sum_i a[i] * W[i][j]) for j < cols. `a` has W.rows entries (bias included).
-void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act);
+// Inputs [begin, end) that a kernel leaves out: the caller guarantees they contribute nothing (their
+// input is 0 now, and for the update also in the training activations with a +0 momentum: context
+// blocks whose factor has been 0 since the start, whose weights keep their initial values, §2.3).
+struct Skip {
+  int begin = 0, end = 0;
+};
 
-// acc[j] = sum_i a[i] * W[i][j] (pre-activation; forward_matrix = this + activate_vector).
-void preactivate_matrix(const float* a, const MatrixView& W, float* acc);
+// Every kernel has a fixed operation order, identical in all implementations (AVX-512 and portable):
+// dot products accumulate input i into lane i mod 16 and reduce the 16 lanes in a fixed tree; the
+// elementwise parts are the same multiplies and adds (no FMA contraction). So results are bit-identical
+// whichever implementation runs (tested) and whatever the thread count.
 
-// err[i] = sum_j W[i][j] * delta[j] for i < rows_needed (rows_needed <= W.rows).
-void backprop_matrix(const MatrixView& W, const float* delta, float* err, int rows_needed);
+// acc[j] = sum_i a[i] * W[j][i] (pre-activation; forward_matrix = this + activate_vector).
+void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip = {});
 
-// The momentum update of §2.7, row by row: M = eta * a_i * delta + mu * M; W += M.
-void update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu);
+// out[j] = f(sum_i a[i] * W[j][i]) for j < out. `a` has W.in entries (bias included).
+void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip = {});
+
+// err[i] = sum_j W[j][i] * delta[j] for i < inputs_needed (<= W.in), summed in the order of j.
+void backprop_matrix(const MatrixView& W, const float* delta, float* err, int inputs_needed);
+
+// The momentum update of §2.7: M[j][i] = (eta * delta_j) * a_i + mu * M[j][i]; W += M.
+void update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip = {});
 
 // Fused single visit of a matrix: the update above with (a_train, delta), then the forward
-// pre-activation acc[j] = sum_i a_new[i] * W_new[i][j] with the freshly updated weights. Computes the
-// same numbers as update_matrix followed by forward_matrix (same operation order), touching W once.
-// Rows [skip_begin, skip_end) are left untouched: the caller guarantees that there a_train = a_new = 0
-// and the momentum is +0, where the update provably changes nothing (context blocks whose factor has
-// been 0 since the start; their weights keep their initial values, §2.3).
+// pre-activation acc[j] = sum_i a_new[i] * W_new[j][i] with the freshly updated weights. The same
+// numbers as update_matrix followed by preactivate_matrix, touching W and M once.
 void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta,
-                                float mu, const float* a_new, float* acc, int skip_begin = 0, int skip_end = 0);
+                                float mu, const float* a_new, float* acc, Skip skip = {});
 
 // Two momentum updates in a row (the reference's intended v1 readout-error backprop applies a second
 // update of W0, §2.8), then the forward pre-activation with the final weights. One pass over W.
 void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1,
                                  const float* delta2, float eta, float mu, const float* a_new, float* acc,
-                                 int skip_begin = 0, int skip_end = 0);
+                                 Skip skip = {});
 
-// Backprop through W (old weights) then update W: err[i] = sum_j W_old[i][j]*delta[j] for
-// i < rows_needed, then the momentum update. One pass over W.
+// Backprop through W (old weights) then update W: err[i] = sum_j W_old[j][i]*delta[j] for
+// i < inputs_needed, then the momentum update. One pass over W.
 void backprop_then_update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu,
-                                 float* err, int rows_needed);
+                                 float* err, int inputs_needed);
+
+// The kernel implementations: "avx512" (chosen when the CPU has AVX-512F) and "portable" (plain C++,
+// vectorised by the compiler for the build's target). PVM_KERNELS=portable|avx512 in the environment
+// overrides the choice at start-up; set_kernels() changes it (tests and benchmarks).
+const char* kernels_name();
+// Returns false (and changes nothing) for an unknown name or one the CPU cannot run.
+bool set_kernels(const std::string& name);
+std::vector<std::string> available_kernels();
 
 // Applies the activation to acc[0..n) in place.
 void activate_vector(float* v, int n, Activation act);

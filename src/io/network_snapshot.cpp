@@ -36,6 +36,27 @@ std::vector<float>* tensor_target(Network& net, int i) {
   }
 }
 
+// How each weight matrix is laid out in the params tensor. Files without the key were written before
+// the output-major layout (pvm 0.1 of issue 2) and hold input-major matrices: they are transposed on load.
+constexpr const char* kParamLayout = "output-major";
+constexpr const char* kLegacyParamLayout = "input-major";
+
+// Input-major (W[i][j] at i*out + j) to output-major (at j*in + i), for every W and momentum matrix.
+void transpose_legacy_params(Network& net) {
+  std::vector<float>& p = net.params();
+  std::vector<float> tmp;
+  for (const UnitLayout& L : net.layouts()) {
+    for (const auto* mats : {&L.predictor, &L.readout})
+      for (const UnitLayout::Mat& m : *mats)
+        for (size_t off : {m.w, m.m}) {
+          tmp.assign(p.begin() + off, p.begin() + off + m.size());
+          for (int i = 0; i < m.in; ++i)
+            for (int j = 0; j < m.out; ++j)
+              p[off + static_cast<size_t>(j) * m.in + i] = tmp[static_cast<size_t>(i) * m.out + j];
+        }
+  }
+}
+
 }  // namespace
 
 void save_network(const std::string& path, const Network& net, const nlohmann::json& run) {
@@ -51,6 +72,7 @@ void save_network(const std::string& path, const Network& net, const nlohmann::j
   meta["state_hash"] = hex64(net.state_hash());
   meta["params_hash"] = hex64(net.params_hash());
   meta["run"] = run;
+  meta["param_layout"] = kParamLayout;
   std::vector<TensorView> views;
   Network& mnet = const_cast<Network&>(net);  // read-only use: the views only read
   for (int i = 0; i < 4; ++i) {
@@ -108,6 +130,13 @@ LoadedNetwork load_network(const std::string& path, int threads) {
   }
   if (m.contains("state_hash") && m["state_hash"].is_string() && m["state_hash"] != hex64(out.net->state_hash()))
     throw bad("the state hash in the metadata does not match the tensors");
+  const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
+  if (layout == kLegacyParamLayout) {
+    transpose_legacy_params(*out.net);
+  } else if (layout != kParamLayout) {
+    throw SnapshotError(path + ": unknown param_layout " + layout.dump() + " (this pvm reads '" + kParamLayout +
+                        "' and '" + kLegacyParamLayout + "') — the snapshot was written by a newer pvm; upgrade pvm");
+  }
   out.meta = m;
   out.run = m.value("run", nlohmann::json::object());
   return out;

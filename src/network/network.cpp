@@ -188,12 +188,12 @@ void Network::build_layouts() {
     auto add_mats = [&](const std::vector<int>& layers, std::vector<UnitLayout::Mat>& mats) {
       for (size_t k = 0; k + 1 < layers.size(); ++k) {
         UnitLayout::Mat m;
-        m.rows = layers[k] + 1;
-        m.cols = layers[k + 1];
+        m.in = layers[k] + 1;
+        m.out = layers[k + 1];
         m.w = p;
-        p += static_cast<size_t>(m.rows) * m.cols;
+        p += m.size();
         m.m = p;
-        p += static_cast<size_t>(m.rows) * m.cols;
+        p += m.size();
         mats.push_back(m);
       }
     };
@@ -272,10 +272,12 @@ void Network::init_weights() {
     UnitRng rng(seed_, static_cast<uint64_t>(u));
     auto init = [&](const std::vector<UnitLayout::Mat>& mats) {
       for (const auto& m : mats) {
-        const double scale = 2.0 / std::sqrt(static_cast<double>(std::max(1, m.rows - 1)));
+        // Drawn input by input (for each input, every output), stored output-major.
+        const double scale = 2.0 / std::sqrt(static_cast<double>(std::max(1, m.in - 1)));
         float* w = &params_[m.w];
-        const size_t n = static_cast<size_t>(m.rows) * m.cols;
-        for (size_t i = 0; i < n; ++i) w[i] = static_cast<float>((rng.uniform() - 0.5) * scale);
+        for (int i = 0; i < m.in; ++i)
+          for (int j = 0; j < m.out; ++j)
+            w[static_cast<size_t>(j) * m.in + i] = static_cast<float>((rng.uniform() - 0.5) * scale);
       }
     };
     init(layouts_[u].predictor);
@@ -386,7 +388,7 @@ void Network::forward_unit(int u, float* set) {
   const UnitLayout& L = layouts_[u];
   for (size_t k = 0; k < L.predictor.size(); ++k) {
     const auto& m = L.predictor[k];
-    forward_matrix(set + L.act_offset[k], MatrixView{&params_[m.w], &params_[m.m], m.rows, m.cols},
+    forward_matrix(set + L.act_offset[k], MatrixView{&params_[m.w], &params_[m.m], m.in, m.out},
                    set + L.act_offset[k + 1], spec_.activation);
   }
 }
@@ -402,7 +404,7 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
   const float lr = static_cast<float>(learning_.effective_lr(ut.layer));
   const float rlr = static_cast<float>(learning_.effective_readout_lr());
   const float mu = static_cast<float>(spec_.momentum);
-  auto view = [&](const UnitLayout::Mat& m) { return MatrixView{&params_[m.w], &params_[m.m], m.rows, m.cols}; };
+  auto view = [&](const UnitLayout::Mat& m) { return MatrixView{&params_[m.w], &params_[m.m], m.in, m.out}; };
 
   // 1. Readout training on ro(t) against the teaching patch (§2.7, §5.1).
   bool readout_delta = false;
@@ -466,29 +468,26 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
   // 3. W0: update (if training) and, on the fast path, the forward pre-activation of step t+1.
   MatrixView W0 = view(L.predictor[0]);
   float* h_new = a_new + L.act_offset[1];
-  // Context rows whose factor has been 0 in every step so far (inputs 0 now and before, momentum +0):
-  // the update leaves them exactly as they are, so they are skipped.
+  // Context inputs whose factor has been 0 in every step so far (inputs 0 now and before, momentum +0):
+  // the update leaves their weights exactly as they are, so they are skipped. A forward pass alone
+  // skips every context block whose factor is 0 now (its inputs are 0).
   const bool fb_now = learning_.feedback_factor != 0.0, lat_now = learning_.lateral_factor != 0.0;
-  const bool skip_lat = !lateral_ever_on_ && !lat_now, skip_fb = !feedback_ever_on_ && !fb_now;
-  int skip_begin = 0, skip_end = 0;
-  if (skip_lat && skip_fb) {
-    skip_begin = L.lateral_rows_begin;
-    skip_end = L.other_rows_end;
-  } else if (skip_fb) {
-    skip_begin = L.lateral_rows_end;
-    skip_end = L.other_rows_end;
-  } else if (skip_lat) {
-    skip_begin = L.lateral_rows_begin;
-    skip_end = L.lateral_rows_end;
-  }
+  auto context_skip = [&](bool skip_lat, bool skip_fb) {
+    if (skip_lat && skip_fb) return Skip{L.lateral_rows_begin, L.other_rows_end};
+    if (skip_fb) return Skip{L.lateral_rows_end, L.other_rows_end};
+    if (skip_lat) return Skip{L.lateral_rows_begin, L.lateral_rows_end};
+    return Skip{};
+  };
+  const Skip skip_train = context_skip(!lateral_ever_on_ && !lat_now, !feedback_ever_on_ && !fb_now);
+  const Skip skip_forward = context_skip(!lat_now, !fb_now);
   if (fused) {
     if (train && second_update) {
       update2_then_forward_matrix(W0, a_train, s.delta[1].data(), s.readout_hidden_delta.data(), lr, mu, a_new,
-                                  s.acc.data(), skip_begin, skip_end);
+                                  s.acc.data(), skip_train);
     } else if (train) {
-      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_begin, skip_end);
+      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_train);
     } else {
-      preactivate_matrix(a_new, W0, s.acc.data());
+      preactivate_matrix(a_new, W0, s.acc.data(), skip_forward);
     }
     const int n1 = ut.predictor_layers[1];
     for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];
@@ -533,7 +532,7 @@ static void publish_outputs(const ModelSpec& spec, const Topology& topo, const U
     for (int j = 0; j < H; ++j) ra[j] = h[j];
     for (size_t k = 0; k < L.readout.size(); ++k) {
       const auto& m = L.readout[k];
-      forward_matrix(ra + L.readout_act_offset[k], MatrixView{&params[m.w], &params[m.m], m.rows, m.cols},
+      forward_matrix(ra + L.readout_act_offset[k], MatrixView{&params[m.w], &params[m.m], m.in, m.out},
                      ra + L.readout_act_offset[k + 1], act);
     }
     const float* ro = ra + L.readout_act_offset[L.readout.size()];

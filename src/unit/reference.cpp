@@ -119,12 +119,19 @@ RefNetwork::RefNetwork(const ModelSpec& spec) : spec_(spec), topo_(build_topolog
   }
 }
 
+// The fast network's arena holds each matrix output-major (W[j][i] at j*in + i) while the reference
+// keeps the input-major form of the spec (W[i][j] at i*out + j); the two functions below transpose.
 void RefNetwork::load_params(const std::vector<float>& params) {
   size_t p = 0;
   auto take = [&](Mlp& m) {
     for (size_t k = 0; k < m.W.size(); ++k) {
-      for (double& v : m.W[k]) v = params[p++];
-      for (double& v : m.M[k]) v = params[p++];
+      const size_t in = static_cast<size_t>(m.layers[k]) + 1, out = static_cast<size_t>(m.layers[k + 1]);
+      for (size_t i = 0; i < in; ++i)
+        for (size_t j = 0; j < out; ++j) m.W[k][i * out + j] = params[p + j * in + i];
+      p += in * out;
+      for (size_t i = 0; i < in; ++i)
+        for (size_t j = 0; j < out; ++j) m.M[k][i * out + j] = params[p + j * in + i];
+      p += in * out;
     }
   };
   for (Unit& U : units_) {
@@ -137,8 +144,10 @@ std::vector<double> RefNetwork::params() const {
   std::vector<double> out;
   auto put = [&](const Mlp& m) {
     for (size_t k = 0; k < m.W.size(); ++k) {
-      out.insert(out.end(), m.W[k].begin(), m.W[k].end());
-      out.insert(out.end(), m.M[k].begin(), m.M[k].end());
+      const size_t in = static_cast<size_t>(m.layers[k]) + 1, n = static_cast<size_t>(m.layers[k + 1]);
+      for (const auto* A : {&m.W[k], &m.M[k]})
+        for (size_t j = 0; j < n; ++j)
+          for (size_t i = 0; i < in; ++i) out.push_back((*A)[i * n + j]);
     }
   };
   for (const Unit& U : units_) {

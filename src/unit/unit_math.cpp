@@ -1,124 +1,83 @@
-// Fast float32 kernels of the unit maths. Plain loops over contiguous rows; the compiler vectorizes
-// the inner loops. The operation order inside each kernel is fixed, so results never depend on threads.
+// Fast float32 kernels of the unit maths: dispatch to the implementation chosen at start-up
+// (kernels_avx512.cpp or kernels_portable.cpp), and the elementwise helpers.
 #include "pvm/unit_math.h"
+
+#include <atomic>
+#include <cstdlib>
+
+#include "unit/kernels.h"
 
 namespace pvm {
 
-void preactivate_matrix(const float* a, const MatrixView& W, float* acc) {
-  const int cols = W.cols;
-  for (int j = 0; j < cols; ++j) acc[j] = 0.0f;
-  for (int i = 0; i < W.rows; ++i) {
-    const float ai = a[i];
-    if (ai == 0.0f) continue;  // exact: adds nothing (a zero input row contributes +0)
-    const float* __restrict row = W.w + static_cast<size_t>(i) * cols;
-    for (int j = 0; j < cols; ++j) acc[j] += ai * row[j];
-  }
+namespace {
+
+const kernels::KernelSet* initial_kernels() {
+  const char* env = std::getenv("PVM_KERNELS");
+  if (env && std::string(env) == "portable") return &kernels::kPortable;
+  if (const kernels::KernelSet* k = kernels::avx512()) return k;
+  return &kernels::kPortable;
 }
 
-void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act) {
-  preactivate_matrix(a, W, out);
-  activate_vector(out, W.cols, act);
+std::atomic<const kernels::KernelSet*>& active() {
+  static std::atomic<const kernels::KernelSet*> k{initial_kernels()};
+  return k;
 }
 
-void backprop_matrix(const MatrixView& W, const float* delta, float* err, int rows_needed) {
-  const int cols = W.cols;
-  for (int i = 0; i < rows_needed; ++i) {
-    const float* __restrict row = W.w + static_cast<size_t>(i) * cols;
-    float s = 0.0f;
-    for (int j = 0; j < cols; ++j) s += row[j] * delta[j];
-    err[i] = s;
+inline const kernels::KernelSet& K() { return *active().load(std::memory_order_relaxed); }
+
+}  // namespace
+
+const char* kernels_name() { return K().name; }
+
+bool set_kernels(const std::string& name) {
+  if (name == "portable") {
+    active().store(&kernels::kPortable);
+    return true;
   }
+  if (name == "avx512" && kernels::avx512()) {
+    active().store(kernels::avx512());
+    return true;
+  }
+  return false;
 }
 
-void update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu) {
-  const int cols = W.cols;
-  for (int i = 0; i < W.rows; ++i) {
-    const float g = eta * a[i];
-    float* __restrict w = W.w + static_cast<size_t>(i) * cols;
-    float* __restrict m = W.m + static_cast<size_t>(i) * cols;
-    for (int j = 0; j < cols; ++j) {
-      const float d = g * delta[j] + mu * m[j];
-      m[j] = d;
-      w[j] += d;
-    }
-  }
+std::vector<std::string> available_kernels() {
+  std::vector<std::string> v;
+  if (kernels::avx512()) v.push_back("avx512");
+  v.push_back("portable");
+  return v;
 }
 
-void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta,
-                                float mu, const float* a_new, float* acc, int skip_begin, int skip_end) {
-  const int cols = W.cols;
-  for (int j = 0; j < cols; ++j) acc[j] = 0.0f;
-  for (int i = 0; i < W.rows; ++i) {
-    if (i == skip_begin && skip_end > skip_begin) {
-      i = skip_end - 1;
-      continue;
-    }
-    const float g = eta * a_train[i];
-    const float an = a_new[i];
-    float* __restrict w = W.w + static_cast<size_t>(i) * cols;
-    float* __restrict m = W.m + static_cast<size_t>(i) * cols;
-    if (an == 0.0f) {
-      for (int j = 0; j < cols; ++j) {
-        const float d = g * delta[j] + mu * m[j];
-        m[j] = d;
-        w[j] += d;
-      }
-    } else {
-      for (int j = 0; j < cols; ++j) {
-        const float d = g * delta[j] + mu * m[j];
-        m[j] = d;
-        const float nw = w[j] + d;
-        w[j] = nw;
-        acc[j] += an * nw;
-      }
-    }
-  }
+void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip) {
+  K().preactivate(a, W, acc, skip);
 }
 
-void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1,
-                                 const float* delta2, float eta, float mu, const float* a_new, float* acc,
-                                 int skip_begin, int skip_end) {
-  const int cols = W.cols;
-  for (int j = 0; j < cols; ++j) acc[j] = 0.0f;
-  for (int i = 0; i < W.rows; ++i) {
-    if (i == skip_begin && skip_end > skip_begin) {
-      i = skip_end - 1;
-      continue;
-    }
-    const float g = eta * a_train[i];
-    const float an = a_new[i];
-    float* __restrict w = W.w + static_cast<size_t>(i) * cols;
-    float* __restrict m = W.m + static_cast<size_t>(i) * cols;
-    for (int j = 0; j < cols; ++j) {
-      const float d1 = g * delta1[j] + mu * m[j];
-      const float w1 = w[j] + d1;
-      const float d2 = g * delta2[j] + mu * d1;
-      m[j] = d2;
-      const float nw = w1 + d2;
-      w[j] = nw;
-      if (an != 0.0f) acc[j] += an * nw;
-    }
-  }
+void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip) {
+  K().preactivate(a, W, out, skip);
+  activate_vector(out, W.out, act);
+}
+
+void backprop_matrix(const MatrixView& W, const float* delta, float* err, int inputs_needed) {
+  K().backprop(W, delta, err, inputs_needed);
+}
+
+void update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip) {
+  K().update(W, a, delta, eta, mu, skip);
+}
+
+void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
+                                const float* a_new, float* acc, Skip skip) {
+  K().update_forward(W, a_train, delta, eta, mu, a_new, acc, skip);
+}
+
+void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1, const float* delta2,
+                                 float eta, float mu, const float* a_new, float* acc, Skip skip) {
+  K().update2_forward(W, a_train, delta1, delta2, eta, mu, a_new, acc, skip);
 }
 
 void backprop_then_update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu,
-                                 float* err, int rows_needed) {
-  const int cols = W.cols;
-  for (int i = 0; i < W.rows; ++i) {
-    float* __restrict w = W.w + static_cast<size_t>(i) * cols;
-    float* __restrict m = W.m + static_cast<size_t>(i) * cols;
-    if (i < rows_needed) {
-      float s = 0.0f;
-      for (int j = 0; j < cols; ++j) s += w[j] * delta[j];
-      err[i] = s;
-    }
-    const float g = eta * a[i];
-    for (int j = 0; j < cols; ++j) {
-      const float d = g * delta[j] + mu * m[j];
-      m[j] = d;
-      w[j] += d;
-    }
-  }
+                                 float* err, int inputs_needed) {
+  K().backprop_update(W, a, delta, eta, mu, err, inputs_needed);
 }
 
 void activate_vector(float* v, int n, Activation act) {

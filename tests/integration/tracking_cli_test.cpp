@@ -64,9 +64,9 @@ void split_params(const std::string& snap, std::vector<float>& pred, std::vector
   pred.clear();
   readout.clear();
   for (const auto& L : ln.net->layouts()) {
-    for (const auto& m : L.predictor) pred.insert(pred.end(), p.begin() + m.w, p.begin() + m.w + size_t(m.rows) * m.cols);
+    for (const auto& m : L.predictor) pred.insert(pred.end(), p.begin() + m.w, p.begin() + m.w + m.size());
     for (const auto& m : L.readout)
-      readout.insert(readout.end(), p.begin() + m.w, p.begin() + m.w + size_t(m.rows) * m.cols);
+      readout.insert(readout.end(), p.begin() + m.w, p.begin() + m.w + m.size());
   }
 }
 

@@ -90,7 +90,26 @@ TEST(NetworkSnapshot, CommittedFormatV1FixtureLoads) {
   LoadedNetwork ln = load_network(path, 1);
   EXPECT_EQ(ln.net->spec().name, "tiny");
   EXPECT_EQ(ln.net->steps_done(), 100);
-  EXPECT_EQ(ln.meta["state_hash"], hex64(ln.net->state_hash()));
+  // Written before the output-major layout: the matrices are transposed on load, value for value.
+  EXPECT_FALSE(ln.meta.contains("param_layout"));
+  const SnapshotContents raw = read_snapshot_file(path);
+  const float* p = raw.get("params").f32();
+  size_t checked = 0;
+  for (const UnitLayout& L : ln.net->layouts())
+    for (const UnitLayout::Mat& m : L.predictor)
+      for (int i = 0; i < m.in; ++i)
+        for (int j = 0; j < m.out; ++j) {
+          ASSERT_EQ(ln.net->params()[m.w + static_cast<size_t>(j) * m.in + i], p[m.w + static_cast<size_t>(i) * m.out + j]);
+          ASSERT_EQ(ln.net->params()[m.m + static_cast<size_t>(j) * m.in + i], p[m.m + static_cast<size_t>(i) * m.out + j]);
+          ++checked;
+        }
+  EXPECT_GT(checked, 1000u);
+  // A re-save records the layout and loads back to the same state.
+  const std::string dir = test::temp_dir("fixture_resave");
+  save_network(dir + "/again.pvm", *ln.net);
+  LoadedNetwork again = load_network(dir + "/again.pvm", 1);
+  EXPECT_EQ(again.meta["param_layout"], "output-major");
+  EXPECT_EQ(again.net->state_hash(), ln.net->state_hash());
   run(*ln.net, 100, 110);  // and it keeps running
   EXPECT_EQ(ln.net->steps_done(), 110);
 }

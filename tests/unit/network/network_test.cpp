@@ -257,9 +257,9 @@ TEST(Determinism, InitialWeightsDependOnSeedNotThreads) {
   EXPECT_NE(a.params_hash(), c.params_hash());
   // §2.5: uniform in ±1/sqrt(fan-in); momentum zero.
   const auto& L = a.layouts()[5].predictor[0];
-  const double bound = 1.0 / std::sqrt(static_cast<double>(L.rows - 1));
+  const double bound = 1.0 / std::sqrt(static_cast<double>(L.in - 1));
   double maxabs = 0;
-  for (int i = 0; i < L.rows * L.cols; ++i) {
+  for (int i = 0; i < static_cast<int>(L.size()); ++i) {
     maxabs = std::max(maxabs, std::fabs(static_cast<double>(a.params()[L.w + i])));
     EXPECT_EQ(a.params()[L.m + i], 0.0f);
   }

@@ -39,8 +39,9 @@ TEST(Activation, LogisticZeroWeightsGiveHalf) {
 
 // §10 "One train2 step with the poly activation".
 struct Golden {
-  std::vector<float> W0 = {0.1f, -0.2f, 0.3f, 0.4f, 0.0f, 0.1f};  // 3 rows (x1, x2, bias) × 2
-  std::vector<float> W1 = {0.5f, -0.5f, 0.2f};                    // 3 rows (h1, h2, bias) × 1
+  // Output-major: W0 row j = the weights of (x1, x2, bias) into hidden j.
+  std::vector<float> W0 = {0.1f, 0.3f, 0.0f, -0.2f, 0.4f, 0.1f};  // 2 outputs × 3 inputs (x1, x2, bias)
+  std::vector<float> W1 = {0.5f, -0.5f, 0.2f};                    // 1 output × 3 inputs (h1, h2, bias)
   std::vector<float> M0 = std::vector<float>(6, 0.0f), M1 = std::vector<float>(3, 0.0f);
   float a0[3] = {1.0f, 0.5f, 1.0f};
   float h[3] = {0, 0, 1.0f};
@@ -74,7 +75,7 @@ TEST(Train2, GoldenOneStepFast) {
   EXPECT_NEAR(g.last_dh[1], -0.0279429, 1e-6);
   const double w1[] = {0.5081146, -0.4926231, 0.2135244};
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(g.W1[i], w1[i], 1e-6);
-  const double w0[] = {0.1021639, -0.2027943, 0.3010820, 0.3986029, 0.0021639, 0.0972057};
+  const double w0[] = {0.1021639, 0.3010820, 0.0021639, -0.2027943, 0.3986029, 0.0972057};
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(g.W0[i], w0[i], 1e-6) << i;
 }
 

@@ -1,0 +1,38 @@
+// The matrix kernels behind unit_math.h, one table per implementation (internal to pvm_unit).
+#pragma once
+#include "pvm/unit_math.h"
+
+namespace pvm::kernels {
+
+struct KernelSet {
+  const char* name;
+  void (*preactivate)(const float* a, const MatrixView& W, float* acc, Skip skip);
+  void (*backprop)(const MatrixView& W, const float* delta, float* err, int need);
+  void (*update)(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip);
+  void (*update_forward)(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
+                         const float* a_new, float* acc, Skip skip);
+  void (*update2_forward)(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta,
+                          float mu, const float* a_new, float* acc, Skip skip);
+  void (*backprop_update)(const MatrixView& W, const float* a, const float* delta, float eta, float mu, float* err,
+                          int need);
+};
+
+extern const KernelSet kPortable;
+// nullptr when this build has no AVX-512 implementation or the CPU lacks AVX-512F.
+const KernelSet* avx512();
+
+// The input segments a row is processed in: [0, in) or [0, skip.begin) and [skip.end, in).
+struct Segments {
+  int n = 0;
+  int b[2], e[2];
+  Segments(int in, Skip s) {
+    if (s.end > s.begin) {
+      if (s.begin > 0) b[n] = 0, e[n++] = s.begin;
+      if (s.end < in) b[n] = s.end, e[n++] = in;
+    } else {
+      b[n] = 0, e[n++] = in;
+    }
+  }
+};
+
+}  // namespace pvm::kernels

@@ -1,0 +1,194 @@
+// AVX-512 kernels (compiled for AVX-512F/VL/DQ whatever the build's target, chosen at run time when
+// the CPU has them). Rows are processed in 16-float chunks aligned to the row's input index, with
+// masked loads and stores at segment edges, so input i always lands in lane i mod 16: the same sums,
+// in the same order, as the portable kernels.
+#if defined(__x86_64__) && defined(__GNUC__)
+#pragma GCC target("avx512f,avx512vl,avx512dq,avx2,fma,bmi2")
+// GCC 12 warns about the deliberately undefined lanes inside its own extract/shuffle intrinsics
+// (GCC bug 105593); nothing in this file reads an undefined value.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#define PVM_HAVE_AVX512 1
+#endif
+
+#include "unit/kernels.h"
+
+namespace pvm::kernels {
+
+#if PVM_HAVE_AVX512
+namespace {
+
+inline float reduce16(__m512 v) {
+  // Lanes k and k+8 (the shuffle brings the upper 256 bits down; no undefined-value intrinsics).
+  const __m256 hi = _mm512_castps512_ps256(_mm512_shuffle_f32x4(v, v, _MM_SHUFFLE(3, 2, 3, 2)));
+  const __m256 s8 = _mm256_add_ps(_mm512_castps512_ps256(v), hi);
+  const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(s8), _mm256_extractf128_ps(s8, 1));
+  const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+  const __m128 s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
+  return _mm_cvtss_f32(s1);
+}
+
+inline __mmask16 lane_mask(int lo, int hi) {
+  return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
+}
+
+// f(i0, mask) over the 16-aligned chunks of [b, e); full chunks get the constant all-ones mask.
+template <class F>
+inline void chunks(int b, int e, F&& f) {
+  if (b >= e) return;
+  int i0 = b & ~15;
+  if (i0 < b || e - i0 < 16) {
+    f(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
+    i0 += 16;
+  }
+  for (; i0 + 16 <= e; i0 += 16) f(i0, static_cast<__mmask16>(0xFFFF));
+  if (i0 < e) f(i0, lane_mask(0, e - i0));
+}
+
+// Four rows at a time: four independent accumulation chains (and reductions) in flight. Each row's
+// own sums are exactly those of the one-row loop.
+void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
+  const Segments seg(W.in, skip);
+  const size_t in = static_cast<size_t>(W.in);
+  int j = 0;
+  for (; j + 4 <= W.out; j += 4) {
+    const float* w = W.w + static_cast<size_t>(j) * in;
+    __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
+    for (int g = 0; g < seg.n; ++g)
+      chunks(seg.b[g], seg.e[g], [&](int i0, __mmask16 k) {
+        const __m512 x = _mm512_maskz_loadu_ps(k, a + i0);
+        s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + i0)));
+        s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + in + i0)));
+        s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + 2 * in + i0)));
+        s3 = _mm512_add_ps(s3, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + 3 * in + i0)));
+      });
+    acc[j] = reduce16(s0);
+    acc[j + 1] = reduce16(s1);
+    acc[j + 2] = reduce16(s2);
+    acc[j + 3] = reduce16(s3);
+  }
+  for (; j < W.out; ++j) {
+    const float* w = W.w + static_cast<size_t>(j) * in;
+    __m512 s = _mm512_setzero_ps();
+    for (int g = 0; g < seg.n; ++g)
+      chunks(seg.b[g], seg.e[g], [&](int i0, __mmask16 k) {
+        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a + i0), _mm512_maskz_loadu_ps(k, w + i0)));
+      });
+    acc[j] = reduce16(s);
+  }
+}
+
+void backprop(const MatrixView& W, const float* delta, float* err, int need) {
+  for (int i = 0; i < need; ++i) err[i] = 0.0f;
+  for (int j = 0; j < W.out; ++j) {
+    const float* w = W.w + static_cast<size_t>(j) * W.in;
+    const __m512 dj = _mm512_set1_ps(delta[j]);
+    chunks(0, need, [&](int i0, __mmask16 k) {
+      const __m512 e = _mm512_add_ps(_mm512_maskz_loadu_ps(k, err + i0),
+                                     _mm512_mul_ps(_mm512_maskz_loadu_ps(k, w + i0), dj));
+      _mm512_mask_storeu_ps(err + i0, k, e);
+    });
+  }
+}
+
+void update(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip) {
+  const Segments seg(W.in, skip);
+  const __m512 vmu = _mm512_set1_ps(mu);
+  for (int j = 0; j < W.out; ++j) {
+    float* w = W.w + static_cast<size_t>(j) * W.in;
+    float* m = W.m + static_cast<size_t>(j) * W.in;
+    const __m512 g = _mm512_set1_ps(eta * delta[j]);
+    for (int q = 0; q < seg.n; ++q)
+      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
+        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a + i0)),
+                                       _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
+        _mm512_mask_storeu_ps(m + i0, k, d);
+        _mm512_mask_storeu_ps(w + i0, k, _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), d));
+      });
+  }
+}
+
+void update_forward(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
+                    const float* a_new, float* acc, Skip skip) {
+  const Segments seg(W.in, skip);
+  const __m512 vmu = _mm512_set1_ps(mu);
+  for (int j = 0; j < W.out; ++j) {
+    float* w = W.w + static_cast<size_t>(j) * W.in;
+    float* m = W.m + static_cast<size_t>(j) * W.in;
+    const __m512 g = _mm512_set1_ps(eta * delta[j]);
+    __m512 s = _mm512_setzero_ps();
+    for (int q = 0; q < seg.n; ++q)
+      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
+        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a_train + i0)),
+                                       _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
+        const __m512 nw = _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), d);
+        _mm512_mask_storeu_ps(m + i0, k, d);
+        _mm512_mask_storeu_ps(w + i0, k, nw);
+        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a_new + i0), nw));
+      });
+    acc[j] = reduce16(s);
+  }
+}
+
+void update2_forward(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta, float mu,
+                     const float* a_new, float* acc, Skip skip) {
+  const Segments seg(W.in, skip);
+  const __m512 vmu = _mm512_set1_ps(mu);
+  for (int j = 0; j < W.out; ++j) {
+    float* w = W.w + static_cast<size_t>(j) * W.in;
+    float* m = W.m + static_cast<size_t>(j) * W.in;
+    const __m512 g1 = _mm512_set1_ps(eta * d1[j]), g2 = _mm512_set1_ps(eta * d2[j]);
+    __m512 s = _mm512_setzero_ps();
+    for (int q = 0; q < seg.n; ++q)
+      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
+        const __m512 a = _mm512_maskz_loadu_ps(k, a_train + i0);
+        const __m512 u1 = _mm512_add_ps(_mm512_mul_ps(g1, a), _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
+        const __m512 w1 = _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), u1);
+        const __m512 u2 = _mm512_add_ps(_mm512_mul_ps(g2, a), _mm512_mul_ps(vmu, u1));
+        const __m512 nw = _mm512_add_ps(w1, u2);
+        _mm512_mask_storeu_ps(m + i0, k, u2);
+        _mm512_mask_storeu_ps(w + i0, k, nw);
+        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a_new + i0), nw));
+      });
+    acc[j] = reduce16(s);
+  }
+}
+
+void backprop_update(const MatrixView& W, const float* a, const float* delta, float eta, float mu, float* err,
+                     int need) {
+  for (int i = 0; i < need; ++i) err[i] = 0.0f;
+  const __m512 vmu = _mm512_set1_ps(mu);
+  for (int j = 0; j < W.out; ++j) {
+    float* w = W.w + static_cast<size_t>(j) * W.in;
+    float* m = W.m + static_cast<size_t>(j) * W.in;
+    const __m512 dj = _mm512_set1_ps(delta[j]);
+    const __m512 g = _mm512_set1_ps(eta * delta[j]);
+    chunks(0, W.in, [&](int i0, __mmask16 k) {
+      const __m512 wo = _mm512_maskz_loadu_ps(k, w + i0);
+      if (i0 < need) {
+        const __mmask16 ke = k & lane_mask(0, need - i0 < 16 ? need - i0 : 16);
+        _mm512_mask_storeu_ps(err + i0, ke, _mm512_add_ps(_mm512_maskz_loadu_ps(ke, err + i0), _mm512_mul_ps(wo, dj)));
+      }
+      const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a + i0)),
+                                     _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
+      _mm512_mask_storeu_ps(m + i0, k, d);
+      _mm512_mask_storeu_ps(w + i0, k, _mm512_add_ps(wo, d));
+    });
+  }
+}
+
+const KernelSet kAvx512 = {"avx512", preactivate, backprop, update, update_forward, update2_forward,
+                           backprop_update};
+
+}  // namespace
+
+const KernelSet* avx512() {
+  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                         __builtin_cpu_supports("avx512dq");
+  return ok ? &kAvx512 : nullptr;
+}
+#else
+const KernelSet* avx512() { return nullptr; }
+#endif
+
+}  // namespace pvm::kernels

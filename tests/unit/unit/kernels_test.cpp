@@ -1,0 +1,165 @@
+// The kernel implementations (AVX-512 and portable) against each other — bit for bit, on shapes that
+// exercise every chunk/mask case and skipped input ranges — and against a plain double computation.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pvm/unit_math.h"
+
+namespace pvm {
+namespace {
+
+struct Rng {
+  uint64_t x;
+  float operator()() {
+    x = x * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<float>(x >> 40) / 16777216.0f - 0.5f;
+  }
+};
+
+struct Case {
+  int in, out;
+  Skip skip;
+};
+
+// Shapes: below one chunk, exactly one, odd multiples, the model's 50/99/400+ inputs; skips that start
+// and end inside, on and across chunk edges, at the row's start and at its end.
+std::vector<Case> cases() {
+  return {{1, 1, {}},          {5, 3, {}},          {16, 2, {}},         {17, 4, {}},        {50, 49, {}},
+          {99, 16, {}},        {433, 49, {}},       {64, 7, {3, 40}},    {100, 5, {16, 32}}, {100, 5, {0, 21}},
+          {100, 5, {37, 100}}, {735, 49, {300, 734}}, {50, 3, {49, 50}}};
+}
+
+// Everything one kernel call reads and writes, so two implementations can be compared.
+struct Data {
+  std::vector<float> w, m, a, an, d, d2, acc, err;
+  Data(const Case& c, uint64_t seed) {
+    Rng r{seed};
+    const size_t n = static_cast<size_t>(c.in) * c.out;
+    w.resize(n);
+    m.resize(n);
+    for (auto& v : w) v = r();
+    for (auto& v : m) v = 0.01f * r();
+    a.resize(c.in);
+    an.resize(c.in);
+    for (auto& v : a) v = r() + 0.5f;
+    for (auto& v : an) v = r() + 0.5f;
+    an[c.in / 2] = 0.0f;
+    // Skipped inputs are zero with zero momentum, as the caller guarantees.
+    for (int i = c.skip.begin; i < c.skip.end; ++i) {
+      a[i] = an[i] = 0.0f;
+      for (int j = 0; j < c.out; ++j) m[static_cast<size_t>(j) * c.in + i] = 0.0f;
+    }
+    d.resize(c.out);
+    d2.resize(c.out);
+    for (auto& v : d) v = r();
+    for (auto& v : d2) v = r();
+    acc.assign(c.out, -7.0f);
+    err.assign(c.in, -7.0f);
+  }
+  MatrixView view(const Case& c) { return MatrixView{w.data(), m.data(), c.in, c.out}; }
+  bool operator==(const Data& o) const {
+    return w == o.w && m == o.m && acc == o.acc && err == o.err;
+  }
+};
+
+// Runs every kernel on fresh data for each case under implementation `impl`.
+std::vector<Data> run_all(const std::string& impl, bool with_skip) {
+  EXPECT_TRUE(set_kernels(impl));
+  std::vector<Data> out;
+  uint64_t seed = 1;
+  for (const Case& c0 : cases()) {
+    Case c = c0;
+    if (!with_skip) c.skip = {};
+    for (int kind = 0; kind < 6; ++kind) {
+      Data x(c0, seed++);
+      const float eta = 0.05f, mu = 0.5f;
+      switch (kind) {
+        case 0: preactivate_matrix(x.an.data(), x.view(c), x.acc.data(), c.skip); break;
+        case 1: backprop_matrix(x.view(c), x.d.data(), x.err.data(), c.in - 1); break;
+        case 2: update_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, c.skip); break;
+        case 3:
+          update_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.an.data(), x.acc.data(), c.skip);
+          break;
+        case 4:
+          update2_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), x.d2.data(), eta, mu, x.an.data(),
+                                      x.acc.data(), c.skip);
+          break;
+        default: backprop_then_update_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.err.data(), c.in / 2);
+      }
+      out.push_back(std::move(x));
+    }
+  }
+  return out;
+}
+
+class KernelSets : public ::testing::Test {
+ protected:
+  void SetUp() override { saved_ = kernels_name(); }
+  void TearDown() override { set_kernels(saved_); }
+  std::string saved_;
+};
+
+TEST_F(KernelSets, PortableIsAlwaysAvailable) {
+  const auto av = available_kernels();
+  EXPECT_NE(std::find(av.begin(), av.end(), "portable"), av.end());
+  EXPECT_FALSE(set_kernels("no-such-kernels"));
+  EXPECT_EQ(std::string(kernels_name()), saved_);
+}
+
+TEST_F(KernelSets, ImplementationsAgreeBitForBit) {
+  const auto av = available_kernels();
+  if (av.size() < 2) GTEST_SKIP() << "only the portable kernels run on this CPU";
+  const auto a = run_all("avx512", true);
+  const auto b = run_all("portable", true);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i] == b[i]) << "case " << i / 6 << " kernel " << i % 6;
+}
+
+// Skipping zero-input, zero-momentum inputs gives exactly what processing them gives.
+TEST_F(KernelSets, SkippedInputsChangeNothing) {
+  for (const std::string& impl : available_kernels()) {
+    const auto skipped = run_all(impl, true);
+    const auto full = run_all(impl, false);
+    for (size_t i = 0; i < full.size(); ++i) EXPECT_TRUE(skipped[i] == full[i]) << impl << " " << i;
+  }
+}
+
+// Against double precision: forward, backprop and the fused update.
+TEST_F(KernelSets, MatchDoublePrecision) {
+  for (const std::string& impl : available_kernels()) {
+    ASSERT_TRUE(set_kernels(impl));
+    for (const Case& c : cases()) {
+      Data x(c, 99);
+      const std::vector<float> w0 = x.w, m0 = x.m;
+      const float eta = 0.05f, mu = 0.5f;
+      update_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.an.data(), x.acc.data(), c.skip);
+      for (int j = 0; j < c.out; ++j) {
+        double s = 0.0;
+        for (int i = 0; i < c.in; ++i) {
+          const size_t k = static_cast<size_t>(j) * c.in + i;
+          const double dm = double(eta) * x.d[j] * x.a[i] + double(mu) * m0[k];
+          const double nw = w0[k] + dm;
+          EXPECT_NEAR(x.m[k], dm, 1e-6);
+          EXPECT_NEAR(x.w[k], nw, 1e-6);
+          s += double(x.an[i]) * nw;
+        }
+        EXPECT_NEAR(x.acc[j], s, 1e-4 * (1.0 + std::fabs(s))) << impl << " in=" << c.in << " j=" << j;
+      }
+      Data y(c, 7);
+      backprop_matrix(y.view(c), y.d.data(), y.err.data(), c.in);
+      for (int i = 0; i < c.in; ++i) {
+        double e = 0.0;
+        for (int j = 0; j < c.out; ++j) e += double(y.w[static_cast<size_t>(j) * c.in + i]) * y.d[j];
+        EXPECT_NEAR(y.err[i], e, 1e-5 * (1.0 + std::fabs(e)));
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pvm
