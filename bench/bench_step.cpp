@@ -1,6 +1,7 @@
 // Steps per second of whole-network steps, learning (every layer learning, all context on: the steady
-// state of a long run) and frozen (forward passes and features only), at 1 and 2 threads, for the
-// models of the README. Run: build/bench_step [--benchmark_filter=...]
+// state of a long run), frozen (forward passes and features only) and inference-only (frozen, no
+// momenta in memory), at 1 and 2 threads, for the models of the README; the memory streams they are
+// compared with; single kernels. PVM_KERNELS=portable|avx512 picks the kernels. Run: build/bench_step [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -33,10 +34,11 @@ double min_bytes_per_step(const pvm::Topology& t, bool learning) {
 
 void BM_Step(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(1));
-  const bool learning = state.range(2) != 0;
+  const bool learning = state.range(2) == 1;
+  const bool inference_only = state.range(2) == 2;  // frozen, weights only (no momenta)
   pvm::ModelSpec spec = model_spec(static_cast<int>(state.range(0)));
   const std::string model = spec.name;
-  pvm::Network net(spec, 1, threads);
+  pvm::Network net(spec, 1, threads, pvm::NetworkOptions{.inference_only = inference_only});
   auto& L = net.learning();
   for (auto& lr : L.layer_lr) lr = learning ? 1e-5 : 0.0;
   L.lateral_factor = 1.0;
@@ -55,18 +57,25 @@ void BM_Step(benchmark::State& state) {
   const double bytes = min_bytes_per_step(net.topology(), learning);
   state.counters["min_bytes_per_step"] = bytes;
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
-  state.SetLabel(model + (learning ? " learning" : " frozen") + " threads=" + std::to_string(threads));
+  state.SetLabel(model + (learning ? " learning" : inference_only ? " inference-only" : " frozen") +
+                 " threads=" + std::to_string(threads) + " " + pvm::kernels_name());
 }
 
 // The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write) and a read-modify-write
 // stream like the momentum update (w += m = s·m + t·a, 16 bytes per element: read and write two
 // arrays), over arrays far larger than the caches, split across `threads` threads.
-void stream_kernel(benchmark::State& state, bool rmw) {
+void stream_kernel(benchmark::State& state, bool rmw, bool read_only = false) {
   const int threads = static_cast<int>(state.range(0));
   const size_t n = size_t(1) << 25;  // 32 Mi floats = 128 MiB per array
   std::vector<float> a(n, 1.0f), b(n, 2.0f), c(n, 0.5f);
+  std::vector<float> sums(threads, 0.0f);
   auto work = [&](size_t lo, size_t hi) {
-    if (rmw) {
+    if (read_only) {
+      float s[16] = {};
+      for (size_t i = lo; i + 16 <= hi; i += 16)
+        for (int k = 0; k < 16; ++k) s[k] += a[i + k];
+      sums[lo * threads / n] += s[0] + s[5] + s[15];
+    } else if (rmw) {
       for (size_t i = lo; i < hi; ++i) {
         const float m = 0.5f * b[i] + 1e-6f * c[0];
         b[i] = m;
@@ -83,7 +92,8 @@ void stream_kernel(benchmark::State& state, bool rmw) {
     for (auto& t : ts) t.join();
     benchmark::ClobberMemory();
   }
-  const double bytes = static_cast<double>(n) * (rmw ? 16.0 : 12.0);
+  benchmark::DoNotOptimize(sums.data());
+  const double bytes = static_cast<double>(n) * (read_only ? 4.0 : rmw ? 16.0 : 12.0);
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 // One kernel alone over many matrices of one shape (in × out, 128 MiB of weights + momenta in all):
@@ -115,12 +125,15 @@ BENCHMARK(BM_Kernel)->ArgNames({"in", "out", "kind"})->Args({700, 49, 0})->Args(
 
 void BM_Triad(benchmark::State& state) { stream_kernel(state, false); }
 void BM_ReadModifyWrite(benchmark::State& state) { stream_kernel(state, true); }
+// Read only (s += a[i], 16 partial sums): the frozen step's pattern, 4 bytes per element.
+void BM_Read(benchmark::State& state) { stream_kernel(state, false, true); }
+BENCHMARK(BM_Read)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
 BENCHMARK(BM_Triad)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
 BENCHMARK(BM_ReadModifyWrite)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->MinTime(1.0)->Repetitions(3)->ReportAggregatesOnly(true);
 
 BENCHMARK(BM_Step)
     ->ArgNames({"model", "threads", "learning"})
-    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0}})
+    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0, 2}})
     ->Args({2, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()

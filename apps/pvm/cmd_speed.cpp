@@ -1,8 +1,216 @@
-// `pvm` subcommands of this area (see commands.h).
+// `pvm bench-speed`: steps per second of models against the machine's memory roofline (issue 4,
+// docs/performance.md), for users to measure their own machine and models.
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
+#include "pvm/errors.h"
+#include "pvm/speed.h"
+#include "pvm/unit_math.h"
+
+namespace fs = std::filesystem;
 
 namespace pvm {
 
-void add_speed_commands(CLI::App& /*app*/, std::vector<Subcommand>& /*out*/) {}
+namespace {
+
+struct SpeedOptions {
+  std::vector<std::string> models;
+  int hidden = 0;  // override hidden_block_size (0 = the spec's)
+  std::vector<int> threads;
+  double seconds = 2.0;
+  int repeats = 3;
+  std::string json_out;
+  std::string kernels;
+  bool no_inference = false;
+};
+
+std::string cpu_model() {
+  std::ifstream f("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind("model name", 0) == 0) {
+      const auto p = line.find(':');
+      if (p != std::string::npos) return line.substr(p + 2);
+    }
+  return "unknown CPU";
+}
+
+// A model argument: a spec file, or a name from model_zoo/ (beside the current folder or the binary).
+std::string resolve_model(const std::string& arg, const std::string& exe_dir) {
+  if (fs::exists(arg)) return arg;
+  const std::string name = arg.size() > 5 && arg.ends_with(".json") ? arg : arg + ".json";
+  for (const fs::path& base : {fs::path("model_zoo"), fs::path(exe_dir) / "../model_zoo",
+                               fs::path(exe_dir) / "../../model_zoo", fs::path(exe_dir) / "../share/pvm/model_zoo"}) {
+    if (fs::exists(base / name)) return (base / name).string();
+  }
+  throw UsageError("--model " + arg + ": no such spec file, and no " + name +
+                   " in model_zoo/ — give a path to a model spec JSON");
+}
+
+int run_speed(SpeedOptions o, const std::string& exe_dir) {
+  if (o.seconds <= 0 || o.repeats < 1) throw UsageError("--seconds must be > 0 and --repeats >= 1");
+  if (!o.kernels.empty() && !set_kernels(o.kernels)) {
+    std::string av;
+    for (const auto& k : available_kernels()) av += (av.empty() ? "" : ", ") + k;
+    throw UsageError("--kernels " + o.kernels + ": not available on this CPU — choose one of: " + av);
+  }
+  const int cores = std::max(1u, std::thread::hardware_concurrency());
+  if (o.threads.empty()) {
+    o.threads.push_back(1);
+    if (cores > 1) o.threads.push_back(cores);
+  }
+  for (int t : o.threads)
+    if (t < 1) throw UsageError("--threads: thread counts must be >= 1");
+  if (o.models.empty()) o.models.push_back("paper_green_ball");
+  std::vector<ModelSpec> specs;
+  for (const auto& m : o.models) {
+    ModelSpec s = load_spec(resolve_model(m, exe_dir));
+    if (o.hidden > 0) {
+      s.hidden_block_size = o.hidden;
+      s.name += fmt::format("_h{}", o.hidden * o.hidden);
+    }
+    specs.push_back(s);
+  }
+
+  nlohmann::json J;
+  J["cpu"] = cpu_model();
+  J["cores"] = cores;
+  J["kernels"] = kernels_name();
+  std::cout << fmt::format("pvm bench-speed: {}, {} cores, kernels {}; medians of {} x {:.1f} s\n\n", cpu_model(),
+                           cores, kernels_name(), o.repeats, o.seconds);
+  std::cout << fmt::format("{:<28}", "memory bandwidth (GB/s)");
+  for (int t : o.threads) std::cout << fmt::format("{:>12}", fmt::format("{} thr", t));
+  std::cout << "\n";
+  std::map<std::pair<int, int>, double> bw;
+  for (StreamKind k : {StreamKind::kRead, StreamKind::kTriad, StreamKind::kReadModifyWrite}) {
+    std::cout << fmt::format("  {:<26}", to_string(k)) << std::flush;
+    for (int t : o.threads) {
+      const double g = stream_bandwidth(k, t, 5);
+      bw[{static_cast<int>(k), t}] = g;
+      J["bandwidth"][to_string(k)][std::to_string(t)] = g;
+      std::cout << fmt::format("{:>12.1f}", g) << std::flush;
+    }
+    std::cout << "\n";
+  }
+  std::cout << "\n  learning step: 16 bytes per parameter (weight and momentum read and written), roofline = "
+               "read-modify-write\n  frozen step: 4 bytes per parameter (weights read), roofline = read\n\n";
+  std::cout << fmt::format("{:<26}{:>9}{:>9}{:>5}{:>11}{:>7}{:>6}{:>11}{:>7}{:>6}{:>11}{:>6}\n", "model", "params",
+                           "state", "thr", "learn st/s", "GB/s", "roof", "frozen st/s", "GB/s", "roof", "infer st/s",
+                           "roof");
+  for (const ModelSpec& spec : specs) {
+    nlohmann::json jm;
+    const Topology topo = build_topology(spec);
+    const double params = static_cast<double>(topo.predictor_params() + topo.readout_params());
+    jm["model"] = spec.name;
+    jm["params"] = params;
+    std::map<int, double> learn_rate, frozen_rate;
+    int64_t full_state = 0, peak_full = 0, base_full = 0, infer_state = 0, peak_infer = 0, base_infer = 0;
+    for (int t : o.threads) {
+      base_full = current_rss_bytes();
+      const bool reset = reset_peak_rss();
+      StepSpeed L, F, I;
+      {
+        Network net(spec, 1, t);
+        full_state = state_bytes(net);
+        set_speed_learning(net, true);
+        L = measure_steps(net, o.repeats, o.seconds);
+        set_speed_learning(net, false);
+        F = measure_steps(net, o.repeats, o.seconds);
+        if (reset) peak_full = std::max(peak_full, peak_rss_bytes() - base_full);
+      }
+      if (!o.no_inference) {
+        base_infer = current_rss_bytes();
+        const bool r2 = reset_peak_rss();
+        Network net(spec, 1, t, NetworkOptions{.inference_only = true});
+        infer_state = state_bytes(net);
+        set_speed_learning(net, false);
+        I = measure_steps(net, o.repeats, o.seconds);
+        if (r2) peak_infer = std::max(peak_infer, peak_rss_bytes() - base_infer);
+      }
+      const double rl = L.gb_per_s / bw[{static_cast<int>(StreamKind::kReadModifyWrite), t}];
+      const double rf = F.gb_per_s / bw[{static_cast<int>(StreamKind::kRead), t}];
+      const double ri = I.gb_per_s / bw[{static_cast<int>(StreamKind::kRead), t}];
+      learn_rate[t] = L.steps_per_s;
+      frozen_rate[t] = F.steps_per_s;
+      std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>11.1f}{:>7.1f}{:>5.0f}%", spec.name,
+                               params * 1e-6, full_state / 1048576.0, t, L.steps_per_s, L.gb_per_s, 100 * rl,
+                               F.steps_per_s, F.gb_per_s, 100 * rf);
+      if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps_per_s, 100 * ri);
+      std::cout << "\n" << std::flush;
+      nlohmann::json row = {{"threads", t},
+                            {"learning_steps_per_s", L.steps_per_s},
+                            {"learning_gb_per_s", L.gb_per_s},
+                            {"learning_fraction_of_rmw", rl},
+                            {"frozen_steps_per_s", F.steps_per_s},
+                            {"frozen_gb_per_s", F.gb_per_s},
+                            {"frozen_fraction_of_read", rf}};
+      if (!o.no_inference) {
+        row["inference_only_steps_per_s"] = I.steps_per_s;
+        row["inference_only_fraction_of_read"] = ri;
+      }
+      jm["runs"].push_back(row);
+    }
+    jm["state_bytes"] = full_state;
+    jm["peak_rss_added_bytes"] = peak_full;
+    if (o.threads.size() > 1) {
+      const int a = o.threads.front(), b = o.threads.back();
+      std::cout << fmt::format("  {} vs {} threads: learning {:.2f}x, frozen {:.2f}x\n", b, a,
+                               learn_rate[b] / learn_rate[a], frozen_rate[b] / frozen_rate[a]);
+    }
+    std::cout << fmt::format("  steps/s x params (learning, {} thr): {:.2f} G\n", o.threads.front(),
+                             learn_rate[o.threads.front()] * params * 1e-9);
+    if (peak_full > 0) {
+      std::cout << fmt::format("  memory: state {:.1f} MB; peak RSS added by the network {:.1f} MB ({:.2f}x state)",
+                               full_state / 1e6, peak_full / 1e6, static_cast<double>(peak_full) / full_state);
+      if (!o.no_inference && peak_infer > 0)
+        std::cout << fmt::format("; inference only: state {:.1f} MB, peak added {:.1f} MB", infer_state / 1e6,
+                                 peak_infer / 1e6);
+      std::cout << "\n";
+      jm["inference_state_bytes"] = infer_state;
+      jm["inference_peak_rss_added_bytes"] = peak_infer;
+    }
+    J["models"].push_back(jm);
+  }
+  std::cout << fmt::format("\nprocess peak RSS {:.1f} MB\n", peak_rss_bytes() / 1e6);
+  if (!o.json_out.empty()) {
+    std::ofstream f(o.json_out);
+    f << J.dump(2) << "\n";
+    if (!f) throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
+  auto o = std::make_shared<SpeedOptions>();
+  auto* sub = app.add_subcommand("bench-speed",
+                                 "Measure training and inference speed against this machine's memory roofline: "
+                                 "stream bandwidths, steps/s learning / frozen / inference-only, fraction of the "
+                                 "roofline, thread scaling, memory (docs/performance.md)");
+  sub->add_option("--model", o->models, "model spec or model_zoo name; repeatable (default paper_green_ball)");
+  sub->add_option("--hidden", o->hidden, "override hidden_block_size (e.g. 10: a model about 4x paper_green_ball)");
+  sub->add_option("--threads", o->threads, "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
+      ->delimiter(',');
+  sub->add_option("--seconds", o->seconds, "seconds per timed run (default 2)");
+  sub->add_option("--repeats", o->repeats, "timed runs per figure; the median is reported (default 3)");
+  sub->add_option("--kernels", o->kernels, "kernel implementation: avx512 or portable (default: the best available)");
+  sub->add_flag("--no-inference", o->no_inference, "skip the inference-only (no momenta) runs");
+  sub->add_option("--json", o->json_out, "also write the figures as JSON to this file");
+  out.push_back({sub, [o] {
+                   std::error_code ec;
+                   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+                   return run_speed(*o, ec ? std::string(".") : self.parent_path().string());
+                 }});
+}
 
 }  // namespace pvm

@@ -75,12 +75,20 @@ struct UnitLayout {
   int lateral_rows_begin = 0, lateral_rows_end = 0, other_rows_end = 0;
 };
 
+// How a network is held in memory.
+struct NetworkOptions {
+  // Weights only, no momentum buffers: half the parameter memory, for tracking and other frozen use.
+  // Such a network cannot learn (a step with a non-zero learning rate throws UsageError) and cannot
+  // be saved as a snapshot; its forward passes are bit-identical to those of the full network.
+  bool inference_only = false;
+};
+
 class Network {
  public:
   // Builds the topology and initial weights (§2.5, uniform ±1/sqrt(fan-in) from per-unit streams of
   // (seed, unit id)). threads <= 0 means all cores. Throws UnsupportedError for spec options the
   // network does not implement (use_global_backprop, ...).
-  Network(const ModelSpec& spec, uint64_t seed, int threads = 0);
+  Network(const ModelSpec& spec, uint64_t seed, int threads = 0, NetworkOptions options = {});
   ~Network();
   Network(const Network&) = delete;
   Network& operator=(const Network&) = delete;
@@ -88,6 +96,7 @@ class Network {
   const ModelSpec& spec() const { return spec_; }
   const Topology& topology() const { return topo_; }
   uint64_t seed() const { return seed_; }
+  bool inference_only() const { return options_.inference_only; }
   int threads() const;
   void set_threads(int threads);
 
@@ -113,7 +122,9 @@ class Network {
   // (`previous` = the ones published one step earlier). Zeros if the layer has no readout.
   void layer_heatmap(int layer, std::vector<float>& out, bool previous = false) const;
 
-  // Raw state for snapshots. The layout is a pure function of the spec; sizes are checked on import.
+  // Raw state for snapshots. The layout is a pure function of the spec (and inference_only: then
+  // params holds the weights only, and each Mat's m offset equals its w offset); sizes are checked
+  // on import.
   std::vector<float>& params() { return params_; }
   std::vector<float>& state() { return state_; }
   std::vector<float>& published_hidden() { return pub_hidden_; }
@@ -149,6 +160,7 @@ class Network {
 
  private:
   void build_layouts();
+  void check_can_run() const;
   void init_weights();
   int ring_slots() const { return lag_ + 1; }
   float* slot(const UnitLayout& L, int64_t t) { return &state_[L.ring + static_cast<size_t>(t % ring_slots()) * L.ring_stride]; }
@@ -166,6 +178,7 @@ class Network {
   ModelSpec spec_;
   Topology topo_;
   uint64_t seed_;
+  NetworkOptions options_;
   int lag_ = 1;  // 2 with predict_two_steps
   std::vector<UnitLayout> layouts_;
   std::vector<float> params_;

@@ -23,8 +23,9 @@ struct LoadedNetwork {
 };
 
 // Loads a snapshot written by save_network. Throws SnapshotError if the file is not a valid snapshot,
-// or if its tensors do not fit the model its metadata describes ("wrong model").
-LoadedNetwork load_network(const std::string& path, int threads = 0);
+// or if its tensors do not fit the model its metadata describes ("wrong model"). With
+// options.inference_only the momenta are not kept (for tracking: half the memory).
+LoadedNetwork load_network(const std::string& path, int threads = 0, NetworkOptions options = {});
 
 // Metadata and a hash of the learned state, for `pvm info SNAP`.
 nlohmann::json snapshot_summary(const std::string& path);

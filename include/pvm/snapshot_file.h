@@ -2,6 +2,7 @@
 // typed tensors, checksum. Written atomically; read with full validation. Knows nothing of networks.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,9 @@ struct Tensor {
   std::string name;
   DType dtype = DType::kF32;
   std::vector<int64_t> shape;
-  std::vector<uint8_t> bytes;
+  std::vector<uint8_t> bytes;  // empty when the data was placed in caller memory (TensorSink)
+  uint64_t stored_bytes = 0;
+  bool placed = false;
   int64_t element_count() const;
   const float* f32() const;  // requires dtype == kF32
   const double* f64() const;
@@ -54,6 +57,16 @@ void write_snapshot_file(const std::string& path, const nlohmann::json& meta,
 // SnapshotError ("not a pvm snapshot", "truncated", "checksum mismatch: corrupt", "format version N is
 // newer than this pvm reads", ...) naming the file. Never crashes or over-allocates on hostile input.
 SnapshotContents read_snapshot_file(const std::string& path);
+
+// Lets a reader put tensor data straight into its own memory (no second copy of a large model):
+// on_meta sees the metadata before any tensor is read (unverified: the checksum comes last, and a
+// metadata that does not parse is not passed); place returns where a tensor's nbytes go, or nullptr
+// to keep them in Tensor::bytes. Placed memory holds unverified bytes if the read then throws.
+struct TensorSink {
+  std::function<void(const nlohmann::json& meta)> on_meta;
+  std::function<void*(const std::string& name, uint64_t nbytes)> place;
+};
+SnapshotContents read_snapshot_file(const std::string& path, const TensorSink& sink);
 
 // True if the file starts with the snapshot magic (cheap; used to tell a snapshot from a JSON spec).
 bool looks_like_snapshot(const std::string& path);

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include <xxhash.h>
+
 #include "pvm/errors.h"
 
 namespace pvm {
@@ -49,6 +51,7 @@ void transpose_legacy_params(Network& net) {
     for (const auto* mats : {&L.predictor, &L.readout})
       for (const UnitLayout::Mat& m : *mats)
         for (size_t off : {m.w, m.m}) {
+          if (off == m.m && m.m == m.w) continue;  // inference only: no momentum buffer
           tmp.assign(p.begin() + off, p.begin() + off + m.size());
           for (int i = 0; i < m.in; ++i)
             for (int j = 0; j < m.out; ++j)
@@ -60,6 +63,9 @@ void transpose_legacy_params(Network& net) {
 }  // namespace
 
 void save_network(const std::string& path, const Network& net, const nlohmann::json& run) {
+  if (net.inference_only())
+    throw UsageError("cannot save " + path + ": the network was loaded for inference only (no momenta) — load the "
+                     "snapshot for training to continue it");
   nlohmann::json meta;
   meta["kind"] = "pvm-network";
   meta["code_version"] = std::string(PVM_VERSION) + " (" + PVM_GIT_VERSION + ")";
@@ -82,8 +88,52 @@ void save_network(const std::string& path, const Network& net, const nlohmann::j
   write_snapshot_file(path, meta, views);
 }
 
-LoadedNetwork load_network(const std::string& path, int threads) {
-  SnapshotContents c = read_snapshot_file(path);
+// XXH3 over the tensors as stored, in the order of Network::state_hash (which it equals for a full
+// network), so the stored hash can be checked whatever form the network is loaded into.
+// Tensors placed straight into the network (TensorSink) are hashed there.
+static uint64_t stored_state_hash(const SnapshotContents& c, Network& net, int64_t step) {
+  XXH3_state_t* st = XXH3_createState();
+  XXH3_64bits_reset(st);
+  for (int i = 0; i < 4; ++i) {
+    const Tensor& t = c.get(kTensors[i]);
+    if (t.placed) {
+      const std::vector<float>* v = tensor_target(net, i);
+      XXH3_64bits_update(st, v->data(), v->size() * sizeof(float));
+    } else {
+      XXH3_64bits_update(st, t.bytes.data(), t.bytes.size());
+    }
+  }
+  XXH3_64bits_update(st, &step, sizeof(step));
+  const uint64_t h = XXH3_64bits_digest(st);
+  XXH3_freeState(st);
+  return h;
+}
+
+LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions options) {
+  // The network is built from the metadata before the tensors are read, so that they are read straight
+  // into it: no second copy of the model in memory. (Not for inference-only loads, which keep the
+  // weights of the params tensor only.) Whatever goes wrong here is re-detected after the checksum.
+  std::unique_ptr<Network> early;
+  TensorSink sink;
+  if (!options.inference_only) {
+    sink.on_meta = [&](const nlohmann::json& meta) {
+      try {
+        early = std::make_unique<Network>(parse_spec(meta.at("spec"), path), meta.at("seed").get<uint64_t>(),
+                                          threads, options);
+      } catch (...) {
+        early.reset();
+      }
+    };
+    sink.place = [&](const std::string& name, uint64_t nbytes) -> void* {
+      if (!early) return nullptr;
+      for (int i = 0; i < 4; ++i) {
+        std::vector<float>* v = tensor_target(*early, i);
+        if (name == kTensors[i] && nbytes == v->size() * sizeof(float)) return v->data();
+      }
+      return nullptr;
+    };
+  }
+  SnapshotContents c = read_snapshot_file(path, sink);
   const nlohmann::json& m = c.meta;
   auto bad = [&](const std::string& why) {
     return SnapshotError(path + ": " + why + " — the file is damaged or was not written by `pvm train`; use another snapshot");
@@ -98,17 +148,35 @@ LoadedNetwork load_network(const std::string& path, int threads) {
   }
   LoadedNetwork out;
   try {
-    out.net = std::make_unique<Network>(spec, m.at("seed").get<uint64_t>(), threads);
+    // The metadata is verified now; the early network was built from exactly it.
+    out.net = early ? std::move(early) : std::make_unique<Network>(spec, m.at("seed").get<uint64_t>(), threads, options);
     Network& net = *out.net;
     for (int i = 0; i < 4; ++i) {
       const Tensor& t = c.get(kTensors[i]);
       std::vector<float>* dst = tensor_target(net, i);
-      if (t.dtype != DType::kF32 || t.element_count() != static_cast<int64_t>(dst->size())) {
+      if (t.placed) {
+        if (t.dtype != DType::kF32) throw bad(std::string("tensor '") + kTensors[i] + "' is not float32");
+        continue;  // read straight into the network, size checked when it was placed
+      }
+      // The file always holds weights and momenta; an inference-only network takes the weights.
+      const size_t need = (i == 0 && options.inference_only) ? 2 * dst->size() : dst->size();
+      if (t.dtype != DType::kF32 || t.element_count() != static_cast<int64_t>(need)) {
         throw SnapshotError(path + ": tensor '" + kTensors[i] + "' has " + std::to_string(t.element_count()) +
-                            " values but the model in its metadata needs " + std::to_string(dst->size()) +
+                            " values but the model in its metadata needs " + std::to_string(need) +
                             " (wrong model) — the snapshot does not match its own spec; use another snapshot");
       }
-      std::memcpy(dst->data(), t.bytes.data(), t.bytes.size());
+      if (i == 0 && options.inference_only) {
+        const float* src = t.f32();
+        size_t s = 0;
+        for (const UnitLayout& L : net.layouts())
+          for (const auto* mats : {&L.predictor, &L.readout})
+            for (const UnitLayout::Mat& mt : *mats) {
+              std::memcpy(dst->data() + mt.w, src + s, mt.size() * sizeof(float));
+              s += 2 * mt.size();
+            }
+      } else {
+        std::memcpy(dst->data(), t.bytes.data(), t.bytes.size());
+      }
     }
     net.set_steps_done(m.at("step").get<int64_t>());
     net.set_primed(m.value("primed", true));
@@ -128,7 +196,8 @@ LoadedNetwork load_network(const std::string& path, int threads) {
   } catch (const nlohmann::json::exception& e) {
     throw bad(std::string("malformed metadata (") + e.what() + ")");
   }
-  if (m.contains("state_hash") && m["state_hash"].is_string() && m["state_hash"] != hex64(out.net->state_hash()))
+  if (m.contains("state_hash") && m["state_hash"].is_string() &&
+      m["state_hash"] != hex64(stored_state_hash(c, *out.net, out.net->steps_done())))
     throw bad("the state hash in the metadata does not match the tensors");
   const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
   if (layout == kLegacyParamLayout) {

@@ -232,7 +232,7 @@ class SnapshotReader {
   SnapshotReader(const SnapshotReader&) = delete;
   SnapshotReader& operator=(const SnapshotReader&) = delete;
 
-  SnapshotContents read() {
+  SnapshotContents read(const TensorSink* sink = nullptr) {
     SnapshotContents c;
     c.path = path_;
 
@@ -270,6 +270,12 @@ class SnapshotReader {
     need(meta_len, "the metadata");
     std::string meta_text(static_cast<size_t>(meta_len), '\0');
     get(meta_text.data(), meta_text.size(), "the metadata");
+    if (sink && sink->on_meta) {
+      // Only a hint for placing the tensors: the checksum has not been verified yet, so a metadata
+      // that does not parse is reported (as corruption) after it.
+      nlohmann::json early = nlohmann::json::parse(meta_text, nullptr, false);
+      if (!early.is_discarded()) sink->on_meta(early);
+    }
 
     uint32_t count = get_u32("the tensor count");
     if (count > remaining() / kMinTensorRecord) {
@@ -301,8 +307,15 @@ class SnapshotReader {
       need(pad, "the padding of " + which);
       skip(pad, "the padding of " + which);
       need(nbytes, "the data of " + which);
-      t.bytes.resize(static_cast<size_t>(nbytes));
-      get(t.bytes.data(), t.bytes.size(), "the data of " + which);
+      t.stored_bytes = nbytes;
+      void* dst = sink && sink->place ? sink->place(t.name, nbytes) : nullptr;
+      if (dst) {
+        t.placed = true;
+        get(dst, static_cast<size_t>(nbytes), "the data of " + which);
+      } else {
+        t.bytes.resize(static_cast<size_t>(nbytes));
+        get(t.bytes.data(), t.bytes.size(), "the data of " + which);
+      }
       codes.push_back(code);
       c.tensors.push_back(std::move(t));
     }
@@ -343,11 +356,11 @@ class SnapshotReader {
       }
       t.dtype = static_cast<DType>(codes[i]);
       uint64_t expect = 0;
-      if (!byte_count(t.shape, dtype_size(t.dtype), expect) || expect != t.bytes.size()) {
+      if (!byte_count(t.shape, dtype_size(t.dtype), expect) || expect != t.stored_bytes) {
         throw SnapshotError(
             fmt::format("{}: tensor '{}' has shape {} of {} but stores {} bytes: tensor size "
                         "mismatch — the file is corrupt",
-                        path_, t.name, shape_string(t.shape), dtype_name(t.dtype), t.bytes.size()));
+                        path_, t.name, shape_string(t.shape), dtype_name(t.dtype), t.stored_bytes));
       }
       if (!names.insert(t.name).second) {
         throw SnapshotError(fmt::format("{}: tensor '{}' appears twice — the file is corrupt", path_, t.name));
@@ -609,6 +622,11 @@ void write_snapshot_file(const std::string& path, const nlohmann::json& meta, co
 SnapshotContents read_snapshot_file(const std::string& path) {
   SnapshotReader r(path);
   return r.read();
+}
+
+SnapshotContents read_snapshot_file(const std::string& path, const TensorSink& sink) {
+  SnapshotReader r(path);
+  return r.read(&sink);
 }
 
 bool looks_like_snapshot(const std::string& path) {

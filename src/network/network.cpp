@@ -126,8 +126,8 @@ static void size_scratch(const Topology& topo, std::vector<std::unique_ptr<Netwo
 
 // ---------------------------------------------------------------------------------------------
 
-Network::Network(const ModelSpec& spec, uint64_t seed, int threads)
-    : spec_(spec), topo_(build_topology(spec)), seed_(seed) {
+Network::Network(const ModelSpec& spec, uint64_t seed, int threads, NetworkOptions options)
+    : spec_(spec), topo_(build_topology(spec)), seed_(seed), options_(options) {
   const std::string& src = spec.source;
   if (spec.use_global_backprop)
     throw UnsupportedError(src + ": use_global_backprop = 1 is not supported yet — set it to 0");
@@ -192,8 +192,11 @@ void Network::build_layouts() {
         m.out = layers[k + 1];
         m.w = p;
         p += m.size();
-        m.m = p;
-        p += m.size();
+        m.m = m.w;  // inference only: no momentum buffer
+        if (!options_.inference_only) {
+          m.m = p;
+          p += m.size();
+        }
         mats.push_back(m);
       }
     };
@@ -658,7 +661,17 @@ static void size_scratch(const Topology& topo, std::vector<std::unique_ptr<Netwo
   }
 }
 
+void Network::check_can_run() const {
+  if (!options_.inference_only) return;
+  bool learns = learning_.effective_readout_lr() != 0.0;
+  for (size_t l = 0; l < topo_.layers.size(); ++l) learns |= learning_.effective_lr(static_cast<int>(l)) != 0.0;
+  if (learns)
+    throw UsageError("this network was loaded for inference only (weights without momenta) and cannot learn — "
+                     "freeze learning, or load the snapshot for training");
+}
+
 void Network::step(const uint8_t* frame, const std::vector<const float*>* teach) {
+  check_can_run();
   if (!primed_) prologue();
   struct Ctx {
     Network* net;
@@ -679,6 +692,7 @@ void Network::step(const uint8_t* frame, const std::vector<const float*>* teach)
 }
 
 void Network::step_three_phase(const uint8_t* frame, const std::vector<const float*>* teach) {
+  check_can_run();
   const int H = topo_.hidden_size;
   const size_t nunits = topo_.units.size();
   const int64_t t = step_;

@@ -2,7 +2,10 @@
 // a different thread count after the load), wrong-model detection, and the committed v1 fixture.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include "pvm/errors.h"
@@ -81,6 +84,61 @@ TEST(NetworkSnapshot, WrongModelIsRejected) {
   // A container that is valid but holds no network.
   write_snapshot_file(dir + "/other.pvm", {{"kind", "something-else"}}, {});
   EXPECT_THROW(load_network(dir + "/other.pvm"), SnapshotError);
+}
+
+// Tensors are read straight into a network built from the (not yet verified) metadata: damage anywhere
+// — metadata, tensor data, checksum — must still be a SnapshotError, for full and inference-only loads.
+TEST(NetworkSnapshot, DamagedFilesAreErrorsWithDirectPlacement) {
+  const std::string dir = test::temp_dir("netsnap_damage");
+  Network net(tiny(), 3, 1);
+  run(net, 0, 5);
+  save_network(dir + "/ok.pvm", net);
+  std::ifstream in(dir + "/ok.pvm", std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 1000u);
+  std::mt19937 rng(11);
+  for (int k = 0; k < 60; ++k) {
+    std::string b = bytes;
+    // The first 20 flips hit the metadata region, the rest anywhere.
+    const size_t pos = k < 20 ? 16 + rng() % 600 : rng() % b.size();
+    b[pos] = static_cast<char>(b[pos] ^ (1 << (rng() % 8)));
+    const std::string path = dir + "/bad.pvm";
+    std::ofstream(path, std::ios::binary) << b;
+    EXPECT_THROW(load_network(path, 1), SnapshotError) << "flip at " << pos;
+    EXPECT_THROW(load_network(path, 1, NetworkOptions{.inference_only = true}), SnapshotError) << "flip at " << pos;
+  }
+}
+
+// Loaded for inference only: half the parameter memory, and frozen steps give the same bits as the
+// full network loaded from the same file (hidden vectors, readouts, predictions).
+TEST(NetworkSnapshot, InferenceOnlyLoadRunsTheSameFrozenSteps) {
+  const std::string dir = test::temp_dir("netsnap_infer");
+  ModelSpec spec = tiny();
+  Network net(spec, 5, 1);
+  run(net, 0, 60);
+  save_network(dir + "/n.pvm", net);
+  LoadedNetwork full = load_network(dir + "/n.pvm", 2);
+  LoadedNetwork lite = load_network(dir + "/n.pvm", 1, NetworkOptions{.inference_only = true});
+  ASSERT_TRUE(lite.net->inference_only());
+  EXPECT_EQ(lite.net->params().size() * 2, full.net->params().size());
+  for (Network* n : {full.net.get(), lite.net.get()}) n->learning().frozen = true;
+  for (int t = 60; t < 80; ++t) {
+    auto f = frame_for(spec, t);
+    full.net->step(f.data());
+    lite.net->step(f.data());
+  }
+  EXPECT_EQ(full.net->published_hidden(), lite.net->published_hidden());
+  EXPECT_EQ(full.net->published_readout(), lite.net->published_readout());
+  for (int u = 0; u < static_cast<int>(spec.input_size() > 0 ? full.net->topology().units.size() : 0); ++u) {
+    auto a = full.net->prediction(u), b = lite.net->prediction(u);
+    ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin())) << "unit " << u;
+  }
+  // It cannot learn, and it cannot be saved.
+  lite.net->learning().frozen = false;
+  auto f = frame_for(spec, 80);
+  EXPECT_THROW(lite.net->step(f.data()), UsageError);
+  EXPECT_THROW(save_network(dir + "/lite.pvm", *lite.net), UsageError);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/lite.pvm"));
 }
 
 // A snapshot written by format version 1 is committed; every later reader must load it.

@@ -1,0 +1,54 @@
+// Speed measurement against the memory roofline (issue 4, docs/performance.md), shared by
+// `pvm bench-speed` and bench/bench_step: stream bandwidths, steps per second, bytes a step must move,
+// peak resident memory.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pvm/network.h"
+#include "pvm/spec.h"
+
+namespace pvm {
+
+enum class StreamKind {
+  kRead,            // s += a[i]: 4 bytes per element (the frozen step's pattern: weights read once)
+  kTriad,           // a[i] = b[i] + s*c[i]: 12 bytes per element (STREAM convention)
+  kReadModifyWrite  // m = s*m + t; w += m over two arrays: 16 bytes per element (the learning step's)
+};
+const char* to_string(StreamKind k);
+
+// Sustained bandwidth in GB/s (1e9 bytes/s) of `kind` over arrays of `mib` MiB each (far larger than
+// the caches), split over `threads` threads: the median of `repeats` timed passes after one warm-up.
+double stream_bandwidth(StreamKind kind, int threads, int repeats = 5, size_t mib = 128);
+
+// The least memory traffic of one step: every trainable number read and written once when learning
+// (weight and momentum, float32: 16 bytes per parameter), every weight read once when frozen (4).
+double min_bytes_per_step(const Topology& t, bool learning);
+
+struct StepSpeed {
+  double steps_per_s = 0;  // median over the repeats
+  double gb_per_s = 0;     // min_bytes_per_step * steps_per_s / 1e9
+  int64_t steps = 0;       // timed steps in all
+};
+
+// Times whole-network steps of `net` as it is set up (learning state included) on random frames:
+// `repeats` runs of at least `seconds_each` seconds after a few warm-up steps.
+StepSpeed measure_steps(Network& net, int repeats, double seconds_each);
+
+// Puts `net` in the steady state of a long run for speed measurement: every layer learning at a tiny
+// rate, all context on (learning = true), or everything frozen with the context on (false).
+void set_speed_learning(Network& net, bool learning);
+
+// Peak resident set size of this process so far (VmHWM), in bytes; 0 if unknown.
+int64_t peak_rss_bytes();
+// Current resident set size (VmRSS), in bytes; 0 if unknown.
+int64_t current_rss_bytes();
+// Resets the peak to the current RSS (Linux /proc/self/clear_refs); false if not possible.
+bool reset_peak_rss();
+
+// Bytes of a network's learned and dynamic state: params (weights, and momenta unless inference
+// only), per-unit state, published vectors.
+int64_t state_bytes(const Network& net);
+
+}  // namespace pvm
