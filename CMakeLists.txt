@@ -47,7 +47,11 @@ function(pvm_area name)
 endfunction()
 
 pvm_area(spec nlohmann_json::nlohmann_json fmt::fmt)
-target_compile_definitions(pvm_spec PUBLIC PVM_VERSION="${PROJECT_VERSION}" PVM_GIT_VERSION="${PVM_GIT_VERSION}")
+# The git description goes into one generated source (pvm::git_version()), so a new commit recompiles
+# that file only, not everything that includes a pvm header.
+configure_file(${CMAKE_SOURCE_DIR}/cmake/git_version.cpp.in ${CMAKE_BINARY_DIR}/generated/git_version.cpp @ONLY)
+target_sources(pvm_spec PRIVATE ${CMAKE_BINARY_DIR}/generated/git_version.cpp)
+target_compile_definitions(pvm_spec PUBLIC PVM_VERSION="${PROJECT_VERSION}")
 pvm_area(topology pvm_spec)
 pvm_area(unit pvm_topology)
 pvm_area(network pvm_unit Threads::Threads PkgConfig::XXHASH)

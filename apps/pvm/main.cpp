@@ -60,7 +60,7 @@ int main(int argc, char** argv) {
   std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{"pvm — Predictive Vision Model: build, train and inspect PVMs (Piekniewski et al. 2016)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", std::string(PVM_VERSION) + " (" + PVM_GIT_VERSION + ")");
+  app.set_version_flag("--version", std::string(PVM_VERSION) + " (" + pvm::git_version() + ")");
 
   std::string info_path;
   bool info_json = false;

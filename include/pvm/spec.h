@@ -11,6 +11,9 @@
 
 namespace pvm {
 
+// `git describe` of the source tree the library was built from ("unknown" outside git).
+const char* git_version();
+
 enum class Preset { kPaper, kReference };
 enum class Activation { kPoly, kLogistic };
 // kMlp: v1 readout 49->98->r^2 (reference). kSingleLayer: M = f(W_m [H,1]) (paper Table 1).

@@ -68,7 +68,7 @@ void save_network(const std::string& path, const Network& net, const nlohmann::j
                      "snapshot for training to continue it");
   nlohmann::json meta;
   meta["kind"] = "pvm-network";
-  meta["code_version"] = std::string(PVM_VERSION) + " (" + PVM_GIT_VERSION + ")";
+  meta["code_version"] = std::string(PVM_VERSION) + " (" + pvm::git_version() + ")";
   meta["spec"] = net.spec().to_json();
   meta["step"] = net.steps_done();
   meta["seed"] = net.seed();
