@@ -63,6 +63,16 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
     }
     const int scale = std::max(1, 384 / std::max(img.cols, 1));
     cv::resize(img, big, cv::Size(img.cols * scale, img.rows * scale), 0, 0, cv::INTER_NEAREST);
+    // The first PVM tracker's combined heatmap under the boxes (as in `pvm track --video`).
+    for (const SequenceRun* r : runs) {
+      const int j = i - r->first_frame;
+      if (j < 0 || j >= static_cast<int>(r->heatmaps.size()) || r->heatmaps[j].empty()) continue;
+      cv::Mat heat, heat_color;
+      cv::resize(r->heatmaps[j], heat, big.size(), 0, 0, cv::INTER_LINEAR);
+      cv::applyColorMap(heat, heat_color, cv::COLORMAP_JET);
+      cv::addWeighted(big, 0.65, heat_color, 0.35, 0.0, big);
+      break;
+    }
     auto draw = [&](const MaybeBox& b, const cv::Scalar& c, int thick) {
       if (b) cv::rectangle(big, cv::Rect(b->x * scale, b->y * scale, b->w * scale, b->h * scale), c, thick);
     };
@@ -127,7 +137,7 @@ int cmd_bench(const BenchOptions& o) {
         const fs::path dir = fs::path(o.out_dir) / "results" / sanitize_file_name(rep.tracker);
         fs::create_directories(dir);
         for (const Sequence& seq : seqs) {
-          SequenceRun run = run_sequence(tr, seq, protocol, o.resolution);
+          SequenceRun run = run_sequence(tr, seq, protocol, o.resolution, o.videos);
           run.tracker = rep.tracker;
           write_sequence_result((dir / (sanitize_file_name(seq.name) + ".txt")).string(), run);
           rep.per_sequence.push_back(score_runs({run}, protocol));

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "pvm/box.h"
 #include "pvm/dataset.h"
 #include "pvm/tracker.h"
@@ -23,6 +25,9 @@ struct SequenceRun {
   int width = 0, height = 0;  // scoring resolution
   int first_frame = 0;        // sequence index of frames[0] (kOtb runs start at the priming frame)
   std::vector<FrameResult> frames;
+  // With keep_heatmaps and a PVM tracker: its combined heatmap (CV_8U, scoring resolution) for
+  // frames[k] at heatmaps[k]; an empty Mat (or k past the end) where it did not track.
+  std::vector<cv::Mat> heatmaps;
 };
 
 enum class Protocol {
@@ -66,7 +71,8 @@ FrameScore score_frame(const FrameResult& f, int width, int height, Protocol pro
 // frame, records per-frame time. kOtb: the run starts at the first frame with a GT box (first_frame),
 // whose output is the priming box itself (OTB convention), and every later frame is tracked.
 // Throws DataError for an unlabeled sequence, a label/frame count mismatch or an unreadable frame.
-SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protocol, int resolution = 96);
+SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protocol, int resolution = 96,
+                         bool keep_heatmaps = false);
 
 // Fills run.frames[i].gt from seq.boxes[run.first_frame + i], scaled as run_sequence does (kPvm: to
 // resolution², kOtb: native), and sets the run's width/height. For runs read back from result files.

@@ -7,6 +7,7 @@
 
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
+#include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 
 namespace pvm {
@@ -32,8 +33,10 @@ void require_labeled(const Sequence& seq) {
 
 }  // namespace
 
-SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protocol, int resolution) {
+SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protocol, int resolution,
+                         bool keep_heatmaps) {
   require_labeled(seq);
+  const PvmTracker* pvm_tracker = keep_heatmaps ? dynamic_cast<const PvmTracker*>(&tracker) : nullptr;
   if (protocol == Protocol::kPvm && resolution <= 0) {
     throw UsageError("benchmark resolution " + std::to_string(resolution) + " is not positive; use e.g. 96");
   }
@@ -110,6 +113,10 @@ SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protoco
     }
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     run.frames.push_back(r);
+    if (pvm_tracker) {
+      run.heatmaps.resize(run.frames.size());
+      run.heatmaps.back() = pvm_tracker->last_heatmap().clone();
+    }
   }
   if (i != n_labels) {
     throw DataError(where(seq) + " yielded " + std::to_string(i) + " frames but has " + std::to_string(n_labels) +

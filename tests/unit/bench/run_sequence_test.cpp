@@ -8,6 +8,8 @@
 #include <stdexcept>
 
 #include "pvm/errors.h"
+#include "pvm/network_snapshot.h"
+#include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 #include "test_support.h"
 
@@ -209,6 +211,37 @@ TEST(RunSequence, Errors) {
   SequenceRun too_long;
   too_long.frames.resize(3);
   EXPECT_THROW(attach_ground_truth(too_long, seq, Protocol::kPvm), DataError);
+}
+
+}  // namespace
+}  // namespace pvm
+
+namespace pvm {
+namespace {
+
+// With keep_heatmaps a PVM tracker's combined heatmap is kept for every tracked frame (the annotated
+// videos of `pvm bench --videos` draw it), equal to what the tracker showed after that frame.
+TEST(RunSequence, KeepsThePvmHeatmapOfEveryTrackedFrame) {
+  const std::string dir = test::temp_dir("runseq_heat");
+  Network net(load_spec(test::source_path("model_zoo/tiny.json")), 2, 1);
+  save_network(dir + "/t.pvm", net);
+  const Sequence seq = synthetic("runseq_heat_seq", 40, 30, {std::nullopt, Box{5, 5, 10, 10}, Box{6, 5, 10, 10},
+                                                            std::nullopt, Box{7, 6, 10, 10}});
+  PvmTracker a(dir + "/t.pvm", 1, 1), b(dir + "/t.pvm", 1, 1);
+  const SequenceRun with = run_sequence(a, seq, Protocol::kPvm, 24, true);
+  const SequenceRun without = run_sequence(b, seq, Protocol::kPvm, 24, false);
+  EXPECT_TRUE(without.heatmaps.empty());
+  ASSERT_EQ(with.frames.size(), 5u);
+  ASSERT_EQ(with.heatmaps.size(), with.frames.size());
+  EXPECT_TRUE(with.heatmaps[0].empty());  // the TN frame before priming is not given to the tracker
+  for (size_t k = 1; k < with.heatmaps.size(); ++k) {
+    ASSERT_FALSE(with.heatmaps[k].empty()) << k;
+    EXPECT_EQ(with.heatmaps[k].type(), CV_8U);
+    EXPECT_EQ(with.heatmaps[k].cols, 24);
+  }
+  EXPECT_EQ(cv::norm(with.heatmaps.back(), b.last_heatmap(), cv::NORM_INF), 0.0);
+  // Keeping them changes no result.
+  for (size_t k = 0; k < with.frames.size(); ++k) EXPECT_EQ(with.frames[k].out, without.frames[k].out);
 }
 
 }  // namespace
