@@ -1,0 +1,67 @@
+// `pvm bench-speed`: a short real measurement on the tiny model (figures consistent with each other
+// and with the byte formula) and its bad-input cases.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "test_support.h"
+
+using pvm::test::run_command;
+using pvm::test::source_path;
+using pvm::test::temp_dir;
+
+namespace {
+
+int pvm(const std::string& args, std::string& out) { return run_command(std::string(PVM_EXE) + " " + args, out); }
+
+TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
+  const std::string dir = temp_dir("speed_cli");
+  std::string out;
+  ASSERT_EQ(pvm("bench-speed --model " + source_path("model_zoo/tiny.json") +
+                    " --threads 1,2 --seconds 0.05 --repeats 1 --json " + dir + "/s.json",
+                out),
+            0)
+      << out;
+  EXPECT_NE(out.find("read-modify-write"), std::string::npos) << out;
+  EXPECT_NE(out.find("tiny"), std::string::npos) << out;
+  std::ifstream f(dir + "/s.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  for (const char* k : {"read", "triad", "read-modify-write"})
+    for (const char* t : {"1", "2"}) EXPECT_GT(j["bandwidth"][k][t].get<double>(), 0.1) << k << " " << t;
+  const auto& m = j["models"][0];
+  EXPECT_EQ(m["model"], "tiny");
+  const double params = m["params"];
+  EXPECT_EQ(params, 12230);
+  ASSERT_EQ(m["runs"].size(), 2u);
+  for (const auto& r : m["runs"]) {
+    const int t = r["threads"];
+    const double learn = r["learning_steps_per_s"], frozen = r["frozen_steps_per_s"];
+    EXPECT_GT(learn, 100.0);
+    EXPECT_GT(frozen, 100.0);
+    EXPECT_GT(r["inference_only_steps_per_s"].get<double>(), 100.0);
+    // GB/s = 16 (learning) or 4 (frozen) bytes per parameter per step; fractions against the streams.
+    EXPECT_NEAR(r["learning_gb_per_s"].get<double>(), learn * params * 16e-9, 1e-9 * learn * params);
+    EXPECT_NEAR(r["frozen_gb_per_s"].get<double>(), frozen * params * 4e-9, 1e-9 * frozen * params);
+    const double rmw = j["bandwidth"]["read-modify-write"][std::to_string(t)];
+    EXPECT_NEAR(r["learning_fraction_of_rmw"].get<double>(), r["learning_gb_per_s"].get<double>() / rmw, 1e-9);
+  }
+  // The network's state: params (weights + momenta) + unit state + published vectors, in bytes.
+  EXPECT_GT(m["state_bytes"].get<double>(), params * 8);
+}
+
+TEST(SpeedCli, BadInputIsAOneLineError) {
+  std::string out;
+  EXPECT_NE(pvm("bench-speed --model no_such_model_xyz", out), 0);
+  EXPECT_NE(out.find("no_such_model_xyz"), std::string::npos) << out;
+  EXPECT_NE(pvm("bench-speed --model tiny --kernels sse9", out), 0);
+  EXPECT_NE(out.find("--kernels sse9"), std::string::npos) << out;
+  EXPECT_NE(out.find("portable"), std::string::npos) << out;
+  EXPECT_NE(pvm("bench-speed --model tiny --threads 0", out), 0);
+  EXPECT_NE(out.find("--threads"), std::string::npos) << out;
+  EXPECT_NE(pvm("bench-speed --model tiny --seconds 0", out), 0);
+  EXPECT_NE(out.find("--seconds"), std::string::npos) << out;
+}
+
+}  // namespace
