@@ -20,7 +20,7 @@ build: configure
 test: build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-demo: deps-demo configure
+demo: configure
 	@cmake --build $(BUILD) -j $(JOBS) --target pvm
 	@scripts/demo.sh $(BUILD)/pvm
 

@@ -5,9 +5,9 @@ set -euo pipefail
 pkgs=(build-essential cmake pkg-config libopencv-dev libopencv-contrib-dev nlohmann-json3-dev libcli11-dev
       libfmt-dev libxxhash-dev libzip-dev libgtest-dev libgmock-dev libbenchmark-dev ffmpeg)
 # Virtual world (src/sim): MuJoCo 2.2.2, rendered headless through OSMesa (or EGL surfaceless).
-pkgs+=(libmujoco-dev libosmesa6-dev libegl-dev)
+pkgs+=(libmujoco-dev libosmesa6-dev)
 # Console and dashboard (src/serve): cpp-httplib; the dashboard's browser test drives Debian's chromium.
-pkgs+=(libcpp-httplib-dev chromium)
+pkgs+=(libcpp-httplib-dev chromium); command -v npm >/dev/null || pkgs+=(nodejs npm)  # npm: playwright-core
 if [[ "${1:-}" == "--demo" ]]; then pkgs+=(opencv-doc); fi
 missing=()
 for p in "${pkgs[@]}"; do

@@ -1,8 +1,115 @@
-// `pvm` subcommands of this area (see commands.h).
+// `pvm render`: the dashboard's panels (serve_panels.h) for every frame of a video, as an MP4 and
+// optional PNG stills — for papers and headless machines.
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
 #include "commands.h"
+#include "pvm/errors.h"
+#include "pvm/frames.h"
+#include "pvm/network_snapshot.h"
+#include "pvm/serve_panels.h"
+
+namespace fs = std::filesystem;
 
 namespace pvm {
 
-void add_serve_commands(CLI::App& /*app*/, std::vector<Subcommand>& /*out*/) {}
+namespace {
+
+struct RenderOptions {
+  std::string snapshot, data, out;
+  int settle = 0;
+  int png_every = 0;
+  int64_t max_frames = 0;
+  int threads = 1;
+  double fps = 20.0;
+};
+
+int cmd_render(const RenderOptions& o) {
+  if (o.settle < 0) throw UsageError("--settle must be >= 1 (or leave it out for the spec's settle_steps)");
+  if (o.png_every < 0) throw UsageError("--png-every must be a positive frame interval (0 = no stills)");
+  if (!(o.fps > 0 && o.fps <= 240)) throw UsageError("--fps must be in (0, 240]");
+  const fs::path out(o.out);
+  if (out.extension() != ".mp4" && out.extension() != ".avi")
+    throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
+  if (out.has_parent_path()) {
+    std::error_code ec;
+    fs::create_directories(out.parent_path(), ec);
+    if (ec) throw UsageError("--out " + o.out + ": cannot create its folder: " + ec.message());
+  }
+  LoadedNetwork ln = load_network(o.snapshot, o.threads);
+  Network& net = *ln.net;
+  // As the tracker (§3.5): learning off, forward passes, features and the recurrent state go on.
+  net.learning().frozen = true;
+  const ModelSpec& spec = net.spec();
+  const Topology& topo = net.topology();
+  const int settle = o.settle > 0 ? o.settle : spec.settle_steps;
+  const int side = topo.input_size, ch = topo.input_channels;
+  auto src = open_frame_source(o.data);
+  cv::VideoWriter vw;
+  cv::Mat raw, conv, input;
+  std::vector<std::vector<float>> prev;
+  const int64_t trained = net.steps_done();
+  int64_t i = 0, stills = 0;
+  for (; (o.max_frames <= 0 || i < o.max_frames) && src->read(raw); ++i) {
+    if (ch == 1 && raw.channels() == 3)
+      cv::cvtColor(raw, conv, cv::COLOR_BGR2GRAY);
+    else if (ch == 3 && raw.channels() == 1)
+      cv::cvtColor(raw, conv, cv::COLOR_GRAY2BGR);
+    else
+      conv = raw;
+    // Training preprocessing (§3.4): a square squash with cubic interpolation.
+    cv::resize(conv, input, cv::Size(side, side), 0, 0, cv::INTER_CUBIC);
+    if (!input.isContinuous()) input = input.clone();
+    for (int s = 0; s < settle; ++s) {
+      if (s == settle - 1) copy_predictions(net, prev);
+      net.step(input.data);
+    }
+    Capture cap = capture_network(net, input.data, &prev);
+    cap.info = {spec.name, fmt::format("trained {} steps", trained), fmt::format("frame {}", i),
+                fmt::format("settle {}", settle), "learning frozen"};
+    cv::Mat m = render_panels(topo, spec, cap);
+    if (!vw.isOpened()) {
+      const int fourcc = out.extension() == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
+                                                   : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+      vw.open(o.out, fourcc, o.fps, m.size());
+      if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out + " — check the folder and the extension");
+    }
+    vw.write(m);
+    if (o.png_every > 0 && i % o.png_every == 0) {
+      const fs::path png = out.parent_path() / fmt::format("{}_{:06d}.png", out.stem().string(), i);
+      if (!cv::imwrite(png.string(), m)) throw UsageError("cannot write " + png.string() + " — check the folder");
+      ++stills;
+    }
+  }
+  if (i == 0) throw DataError(o.data + ": yielded no frame");
+  vw.release();
+  std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
+              o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
+  return 0;
+}
+
+}  // namespace
+
+void add_serve_commands(CLI::App& app, std::vector<Subcommand>& out) {
+  auto o = std::make_shared<RenderOptions>();
+  auto* sub = app.add_subcommand(
+      "render",
+      "Render the dashboard's panels (input, hidden mosaics, predictions, |error|, heatmaps, tracking) "
+      "for every frame of a video into an MP4, with optional PNG stills");
+  sub->add_option("--snapshot", o->snapshot, "trained snapshot (.pvm)")->required();
+  sub->add_option("--data", o->data, "video file, image folder or image")->required();
+  sub->add_option("--out", o->out, "output video (.mp4, or .avi for MJPG)")->required();
+  sub->add_option("--settle", o->settle, "steps per frame (default: the spec's settle_steps)");
+  sub->add_option("--png-every", o->png_every, "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video");
+  sub->add_option("--max-frames", o->max_frames, "stop after N frames (default: all)");
+  sub->add_option("--threads", o->threads, "worker threads (default 1)");
+  sub->add_option("--fps", o->fps, "frame rate of the video (default 20)");
+  out.push_back({sub, [o] { return cmd_render(*o); }});
+}
 
 }  // namespace pvm

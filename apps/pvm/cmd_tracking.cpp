@@ -18,6 +18,7 @@
 #include "pvm/frames.h"
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
+#include "pvm/serve.h"
 
 namespace fs = std::filesystem;
 
@@ -182,9 +183,15 @@ int cmd_bench(const BenchOptions& o) {
   return 0;
 }
 
-int cmd_track(const TrackOptions& o) {
-  PvmTracker tracker(o.snapshot, o.settle, o.threads);
+namespace {
+
+// The tracking loop; `hook` (the dashboard's Controller, for `--dashboard`) sees each frame's
+// boundary and the frame as the network got it.
+int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   auto source = open_frame_source(o.data);
+  const Network& net = tracker.network();
+  const int in_side = net.topology().input_size;
+  cv::Mat seen;
   std::ofstream csv;
   if (!o.out_csv.empty()) {
     csv.open(o.out_csv);
@@ -194,9 +201,23 @@ int cmd_track(const TrackOptions& o) {
   cv::VideoWriter vw;
   cv::Mat raw, img;
   int64_t i = 0, found = 0;
+  bool finished = false;
   for (; source->read(raw) && (o.max_frames <= 0 || i < o.max_frames); ++i) {
+    if (hook && !hook->at_boundary(net.steps_done())) {
+      finished = true;
+      break;
+    }
     cv::resize(raw, img, cv::Size(o.resolution, o.resolution), 0, 0, cv::INTER_LINEAR);
     TrackResult r = tracker.track(img);
+    if (hook) {
+      // What the network saw, at its input size (the tracker's own resize).
+      cv::Mat src = img;
+      if (net.topology().input_channels == 1 && img.channels() == 3) cv::cvtColor(img, src, cv::COLOR_BGR2GRAY);
+      if (net.topology().input_channels == 3 && img.channels() == 1) cv::cvtColor(img, src, cv::COLOR_GRAY2BGR);
+      cv::resize(src, seen, cv::Size(in_side, in_side), 0, 0, cv::INTER_LINEAR);
+      if (!seen.isContinuous()) seen = seen.clone();
+      hook->after_step(seen.data);
+    }
     MaybeBox native;
     if (r.box) {
       ++found;
@@ -227,11 +248,55 @@ int cmd_track(const TrackOptions& o) {
       vw.write(overlay);
     }
   }
-  if (i == 0) throw DataError(o.data + ": yielded no frame");
+  if (hook) hook->on_end(net.steps_done(), "", finished);
+  if (i == 0 && !finished) throw DataError(o.data + ": yielded no frame");
   std::printf("pvm track: %lld frames, target found in %lld; %s%s\n", static_cast<long long>(i),
               static_cast<long long>(found), o.out_csv.empty() ? "" : ("boxes: " + o.out_csv + " ").c_str(),
               o.out_video.empty() ? "" : ("video: " + o.out_video).c_str());
   return 0;
+}
+
+}  // namespace
+
+int cmd_track(const TrackOptions& o) {
+  PvmTracker tracker(o.snapshot, o.settle, o.threads);
+  return track_loop(o, tracker, nullptr);
+}
+
+// `pvm track --dashboard/--console`: the same loop with the run control in front (learning and input
+// commands are refused: the tracker's network is frozen and its frames come from the video).
+int cmd_track_served(const TrackOptions& o, ServeOptions so) {
+  const bool generated = prepare_serve_options(so);
+  PvmTracker tracker(o.snapshot, o.settle, o.threads);
+  Controller ctl;
+  ctl.set_tracking(true);
+  std::unique_ptr<ConsoleServer> console;
+  std::unique_ptr<DashboardServer> dashboard;
+  if (so.console_port >= 0) {
+    console = std::make_unique<ConsoleServer>(ctl, so.listen, so.console_port, so.token);
+    std::printf("console: nc %s %d%s\n", so.listen.c_str(), console->port(),
+                so.token.empty() ? "" : "  (first line: token TOKEN)");
+  }
+  if (so.dashboard_port >= 0) {
+    dashboard = std::make_unique<DashboardServer>(ctl, so.listen, so.dashboard_port, so.token);
+    std::printf("dashboard: http://%s:%d/%s\n", so.listen.c_str(), dashboard->port(),
+                so.token.empty() ? "" : ("?token=" + so.token).c_str());
+  }
+  if (!so.token.empty())
+    std::printf("token: %s%s\n", so.token.c_str(), generated ? " (generated: --listen is not a local address)" : "");
+  std::fflush(stdout);
+  TrainSession session;
+  // The controller only reads this network in tracking mode (learning commands are refused).
+  session.net = const_cast<Network*>(&tracker.network());
+  session.first_step = tracker.network().steps_done();
+  session.last_step = o.max_frames > 0 ? session.first_step + o.max_frames * tracker.settle_steps() : 0;
+  session.data_description = o.data;
+  session.stop_requested = [] { return false; };
+  ctl.on_start(session);
+  const int rc = track_loop(o, tracker, &ctl);
+  if (console) console->stop();
+  if (dashboard) dashboard->stop();
+  return rc;
 }
 
 int cmd_data_check(const std::vector<std::string>& paths) {

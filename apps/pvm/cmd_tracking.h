@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include "pvm/serve.h"
+
 namespace pvm {
 
 struct BenchOptions {
@@ -32,6 +34,8 @@ struct TrackOptions {
   int64_t max_frames = 0;
 };
 int cmd_track(const TrackOptions& o);
+// `pvm track` with --dashboard / --console (serve.h): the same loop, watched and steered.
+int cmd_track_served(const TrackOptions& o, ServeOptions so);
 
 int cmd_data_check(const std::vector<std::string>& paths);
 

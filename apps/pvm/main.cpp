@@ -9,6 +9,7 @@
 
 #include "pvm/errors.h"
 #include "pvm/network_snapshot.h"
+#include "pvm/serve.h"
 #include "pvm/snapshot_file.h"
 #include "pvm/spec.h"
 #include "pvm/topology.h"
@@ -93,6 +94,16 @@ int main(int argc, char** argv) {
                   "with --resume and --supervised: Experiment 2 priming, the predictor frozen for good and only the "
                   "readouts learning");
   train->add_flag("--no-progress", no_progress, "no progress bar or progress lines");
+  pvm::ServeOptions sopt;
+  train->add_option("--console", sopt.console_port,
+                    "open a line-based TCP console on PORT (nc/telnet; `help` lists the commands; 0 = any free port)");
+  train->add_option("--dashboard", sopt.dashboard_port,
+                    "serve a live web dashboard on PORT (panels, error curves, command buttons; 0 = any free port)");
+  train->add_option("--listen", sopt.listen,
+                    "address the console and dashboard listen on (default 127.0.0.1; another address needs a token)");
+  train->add_option("--token", sopt.token,
+                    "token required on every console connection and dashboard request (generated and printed for a "
+                    "non-local --listen when not given)");
 
   pvm::BenchOptions bopt;
   auto* bench = app.add_subcommand("bench", "Benchmark trackers on labeled sequences (PVM_SPEC.md §6): per-sequence "
@@ -122,6 +133,12 @@ int main(int argc, char** argv) {
   track->add_option("--settle", kopt.settle, "settle steps per frame (default: the spec's)");
   track->add_option("--resolution", kopt.resolution, "tracking resolution (default 96)");
   track->add_option("--max-frames", kopt.max_frames, "stop after N frames (default: all; a camera runs until stopped)");
+  pvm::ServeOptions ksopt;
+  track->add_option("--dashboard", ksopt.dashboard_port,
+                    "serve the live dashboard on PORT (panels, heatmaps, tracking box; pause/step/finish; 0 = any free port)");
+  track->add_option("--console", ksopt.console_port, "open the TCP console on PORT (run control and `get`; 0 = any free port)");
+  track->add_option("--listen", ksopt.listen, "address for --dashboard/--console (default 127.0.0.1; another needs a token)");
+  track->add_option("--token", ksopt.token, "token for --dashboard/--console (generated for a non-local --listen)");
 
   std::vector<std::string> check_paths;
   auto* data = app.add_subcommand("data", "Dataset tools");
@@ -153,13 +170,15 @@ int main(int argc, char** argv) {
     if (*info) return cmd_info(info_path, info_json);
     if (*bench) return pvm::cmd_bench(bopt);
     if (*experiment) return pvm::cmd_experiment(exp_kind, exp_config, exp_out);
-    if (*track) return pvm::cmd_track(kopt);
+    if (*track)
+      return ksopt.dashboard_port >= 0 || ksopt.console_port >= 0 ? pvm::cmd_track_served(kopt, ksopt)
+                                                                   : pvm::cmd_track(kopt);
     if (*check) return pvm::cmd_data_check(check_paths);
     for (const auto& c : more)
       if (*c.sub) return c.run();
     if (*train) {
       topt.progress = !no_progress;
-      return pvm::run_train(topt);
+      return pvm::run_train_served(topt, sopt);
     }
   } catch (const pvm::UsageError& e) {
     std::fprintf(stderr, "pvm: %s\n", e.what());

@@ -32,6 +32,9 @@ struct LearningState {
   // Experiment 2 priming (§4.3): the predictor never learns (the schedule is not applied either);
   // only the readouts train.
   bool predictor_frozen = false;
+  // "Deep dream" (§2.2, console command deep_dream): every unit takes its own last prediction as its
+  // signal instead of the frame or the layer below.
+  bool deep_dream = false;
 
   double effective_lr(int layer) const { return frozen || predictor_frozen ? 0.0 : layer_lr.at(layer); }
   double effective_readout_lr() const { return frozen ? 0.0 : readout_lr; }

@@ -24,7 +24,8 @@ nlohmann::json learning_to_json(const LearningState& l) {
           {"lateral_factor", l.lateral_factor},
           {"feedback_factor", l.feedback_factor},
           {"frozen", l.frozen},
-          {"predictor_frozen", l.predictor_frozen}};
+          {"predictor_frozen", l.predictor_frozen},
+          {"deep_dream", l.deep_dream}};
 }
 
 const char* kTensors[] = {"params", "state", "published_hidden", "published_readout"};
@@ -191,6 +192,7 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
     ls.feedback_factor = l.at("feedback_factor").get<double>();
     ls.frozen = l.at("frozen").get<bool>();
     ls.predictor_frozen = l.value("predictor_frozen", false);
+    ls.deep_dream = l.value("deep_dream", false);
     if (ls.layer_lr.size() != net.topology().layers.size()) throw bad("learning rates do not match the layer count");
     net.learning() = ls;
   } catch (const nlohmann::json::exception& e) {

@@ -294,6 +294,11 @@ void Network::init_weights() {
 void Network::gather_signal(int u, const uint8_t* frame, const float* pub_in, float* sig) const {
   const UnitTopology& ut = topo_.units[u];
   const int H = topo_.hidden_size;
+  if (learning_.deep_dream) {
+    const float* pred = &state_[layouts_[u].pred];
+    for (int i = 0; i < ut.signal_size; ++i) sig[i] = pred[i];
+    return;
+  }
   if (ut.layer == 0) {
     const int b = spec_.input_block_size;
     const int ch = topo_.input_channels;

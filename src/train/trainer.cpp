@@ -173,18 +173,44 @@ int run_train(const TrainOptions& opt) {
               static_cast<long long>(last), frames.describe().c_str());
   std::fflush(stdout);
 
+  TrainHook* hook = opt.hook;
+  bool finished = false;
+  if (hook) {
+    TrainSession session;
+    session.net = net.get();
+    session.out_dir = opt.out_dir;
+    session.data_description = frames.describe();
+    session.first_step = first;
+    session.last_step = last;
+    session.save_snapshot = [&](const std::string& path) {
+      const std::string p = fs::path(path).has_parent_path() ? path : (fs::path(opt.out_dir) / path).string();
+      save_network(p, *net, run_meta());
+      return p;
+    };
+    session.stop_requested = [&stop] { return stop.signal() != 0; };
+    hook->on_start(session);
+  }
+
   const uint8_t* frame = nullptr;
   while (net->steps_done() < last && stop.signal() == 0) {
     const int64_t n = net->steps_done();
     // Priming (Experiment 2) keeps the predictor rates at zero for good: no schedule event applies.
     if (!net->learning().predictor_frozen) apply_schedule(spec, n, net->learning());
+    // Commands (console, dashboard) apply after the schedule, so that they win at their step.
+    if (hook && !hook->at_boundary(n)) {
+      finished = true;
+      break;
+    }
+    if (stop.signal() != 0) break;
     // The reference presents frame 0 in steps 0 and 1 (QUIRK, §3.4): compat_first_frame_duplicate.
     if (!(repeat_next && frame)) {
       frame = frames.next();
       ++delivered;
     }
     repeat_next = n == 0 && spec.compat_first_frame_duplicate;
-    net->step(frame, frames.teach());
+    const uint8_t* input = hook ? hook->input_frame(frame, n) : frame;
+    net->step(input, frames.teach());
+    if (hook) hook->after_step(input);
     const LayerStats& st = net->last_stats();
     for (int l = 0; l < nl; ++l) {
       sum_pred[l] += st.prediction_error[l];
@@ -247,6 +273,7 @@ int run_train(const TrainOptions& opt) {
   if (tty) std::fprintf(stderr, "\n");
   const int sig = stop.signal();
   last_snapshot = snapshot("final.pvm");
+  if (hook) hook->on_end(net->steps_done(), last_snapshot, finished);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 
   // Learning curve summary: at most ~12 evenly spaced rows of the log.
@@ -267,6 +294,9 @@ int run_train(const TrainOptions& opt) {
   std::printf("%lld steps in %.1f s (%.1f steps/s); snapshot: %s; log: %s\n",
               static_cast<long long>(net->steps_done() - first), total,
               total > 0 ? (net->steps_done() - first) / total : 0.0, last_snapshot.c_str(), csv_path.c_str());
+  if (finished)
+    std::printf("pvm train: finished by command at step %lld — continue with --resume %s\n",
+                static_cast<long long>(net->steps_done()), last_snapshot.c_str());
   if (sig != 0) {
     std::fprintf(stderr, "pvm train: stopped by %s at step %lld after writing %s — continue with --resume %s\n",
                  sig == SIGINT ? "SIGINT" : "SIGTERM", static_cast<long long>(net->steps_done()), last_snapshot.c_str(),

@@ -285,6 +285,39 @@ TEST(Learning, PredictionErrorFallsBelowPersistenceOnLearnableVideo) {
   EXPECT_LT(late, 0.6 * pers) << "the learned predictor must beat 'next = current'";
 }
 
+// Deep dream (§2.2): every unit's signal is its own last prediction, so the frame no longer matters,
+// and the single-visit and three-phase orders still agree.
+TEST(StepOrder, DeepDreamIgnoresTheFrame) {
+  ModelSpec s = small_spec();
+  Network a(s, 4, 1), b(s, 4, 2), c(s, 4, 1);
+  std::mt19937 rng(5);
+  for (int t = 0; t < 6; ++t) {
+    auto f = random_frame(s, rng);
+    for (Network* n : {&a, &b, &c}) {
+      set_rates(*n, nullptr, 0.01, 0.0, 1.0, 1.0);
+      if (n == &c) n->step_three_phase(f.data());
+      else n->step(f.data());
+    }
+  }
+  EXPECT_EQ(a.state_hash(), c.state_hash());
+  for (Network* n : {&a, &b, &c}) n->learning().deep_dream = true;
+  for (int t = 0; t < 4; ++t) {
+    auto f1 = random_frame(s, rng), f2 = random_frame(s, rng);
+    a.step(f1.data());
+    b.step(f2.data());
+    c.step_three_phase(f2.data());
+  }
+  EXPECT_EQ(a.state_hash(), b.state_hash());
+  EXPECT_EQ(a.state_hash(), c.state_hash());
+  // Off again: the frame counts.
+  auto f1 = random_frame(s, rng), f2 = random_frame(s, rng);
+  a.learning().deep_dream = false;
+  b.learning().deep_dream = false;
+  a.step(f1.data());
+  b.step(f2.data());
+  EXPECT_NE(a.state_hash(), b.state_hash());
+}
+
 TEST(Numerics, NaNIsReportedWithUnitAndStep) {
   ModelSpec s = small_spec();
   Network net(s, 1, 2);

@@ -1,0 +1,456 @@
+// The console and dashboard of `pvm train` over real sockets against a running tiny training, and
+// `pvm render`: commands, JSON replies, several clients, oversized / slow / abusive clients, tokens,
+// bit-identity without commands, the dashboard's routes.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using pvm::test::run_command;
+using pvm::test::source_path;
+using pvm::test::temp_dir;
+
+namespace {
+
+const std::string kPvm = PVM_EXE;
+
+std::string make_frames(const std::string& tag, int n = 30) {
+  std::string dir = temp_dir(tag);
+  for (int i = 0; i < n; ++i) {
+    cv::Mat img(48, 64, CV_8UC3, cv::Scalar(40, 60, 80));
+    cv::rectangle(img, cv::Rect((i * 3) % 50, (i * 2) % 34, 14, 14), cv::Scalar(30, 220, 90), -1);
+    char name[32];
+    std::snprintf(name, sizeof name, "/f%04d.png", i);
+    cv::imwrite(dir + name, img);
+  }
+  return dir;
+}
+
+std::string read_file(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A `pvm` run in the background, output to a log file; killed if the test ends early.
+class Background {
+ public:
+  Background(const std::string& args, const std::string& log) : log_(log) {
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+      ::execl("/bin/sh", "sh", "-c", ("exec " + kPvm + " " + args).c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+  }
+  ~Background() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  // The first match of `re` (group 1) in the log, waiting up to `timeout`.
+  std::string wait_for(const std::string& re, std::chrono::seconds timeout = std::chrono::seconds(60)) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    std::regex rx(re);
+    while (std::chrono::steady_clock::now() < end) {
+      std::smatch m;
+      const std::string s = read_file(log_);
+      if (std::regex_search(s, m, rx)) return m.size() > 1 ? m[1].str() : m[0].str();
+      if (!running()) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ADD_FAILURE() << "no '" << re << "' in the log: " << read_file(log_);
+    return "";
+  }
+  bool running() {
+    if (exited_) return false;
+    int st = 0;
+    if (::waitpid(pid_, &st, WNOHANG) == pid_) {
+      exited_ = true;
+      code_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      return false;
+    }
+    return true;
+  }
+  // Exit status, waiting up to `timeout` (-1 if still running).
+  int wait_exit(std::chrono::seconds timeout = std::chrono::seconds(60)) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (running() && std::chrono::steady_clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return exited_ ? code_ : -1;
+  }
+  std::string log() const { return read_file(log_); }
+
+ private:
+  std::string log_;
+  pid_t pid_ = -1;
+  bool exited_ = false;
+  int code_ = -1;
+};
+
+// A console connection: send lines, read reply lines with a timeout.
+class Conn {
+ public:
+  explicit Conn(int port) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  }
+  ~Conn() { ::close(fd_); }
+  bool ok() const { return ok_; }
+  void send_raw(const std::string& s) {
+    size_t off = 0;
+    while (off < s.size()) {
+      const ssize_t n = ::send(fd_, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      off += static_cast<size_t>(n);
+    }
+  }
+  std::string line(int timeout_ms = 10000) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+    for (;;) {
+      const size_t p = buf_.find('\n');
+      if (p != std::string::npos) {
+        std::string l = buf_.substr(0, p);
+        buf_.erase(0, p + 1);
+        return l;
+      }
+      const int left = static_cast<int>(
+          std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now()).count());
+      if (left <= 0) return "<timeout>";
+      pollfd pf{fd_, POLLIN, 0};
+      if (::poll(&pf, 1, left) <= 0) return "<timeout>";
+      char b[4096];
+      const ssize_t n = ::recv(fd_, b, sizeof b, 0);
+      if (n <= 0) return "<closed>";
+      buf_.append(b, static_cast<size_t>(n));
+    }
+  }
+  std::string cmd(const std::string& c) {
+    send_raw(c + "\n");
+    return line();
+  }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+  std::string buf_;
+};
+
+int64_t step_of(const std::string& status_line) {
+  std::smatch m;
+  if (std::regex_search(status_line, m, std::regex("step (\\d+)"))) return std::stoll(m[1]);
+  return -1;
+}
+
+std::string train_args(const std::string& frames, const std::string& out, const std::string& extra) {
+  return "train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+         " --steps 200000000 --threads 1 --no-progress --log-every 100000 --snapshot-every 100000000 --out " + out +
+         " " + extra;
+}
+
+TEST(ServeCli, ConsoleCommandsOverARealSocket) {
+  const std::string frames = make_frames("console_frames");
+  const std::string out = temp_dir("console_out");
+  Background p(train_args(frames, out, "--console 0"), out + "/log.txt");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  Conn c(port);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c.line().rfind("ok pvm console", 0), 0u);
+  const std::string st = c.cmd("status");
+  EXPECT_EQ(st.rfind("ok step ", 0), 0u) << st;
+  EXPECT_NE(c.cmd("pause").find("paused before step"), std::string::npos);
+  const int64_t s0 = step_of(c.cmd("status"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(step_of(c.cmd("status")), s0) << "the step moved while paused";
+  EXPECT_NE(c.cmd("step 5").find("stepping 5"), std::string::npos);
+  int64_t s1 = -1;
+  for (int k = 0; k < 100 && s1 != s0 + 5; ++k) {
+    s1 = step_of(c.cmd("status"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(s1, s0 + 5);
+  // JSON: one reply with --json, then the whole connection.
+  auto j = nlohmann::json::parse(c.cmd("status --json"));
+  EXPECT_TRUE(j["ok"].get<bool>());
+  EXPECT_EQ(j["data"]["step"].get<int64_t>(), s0 + 5);
+  EXPECT_EQ(c.cmd("get unit 0 hidden").rfind("ok unit 0", 0), 0u);
+  EXPECT_TRUE(nlohmann::json::parse(c.cmd("json on"))["ok"].get<bool>());
+  auto h = nlohmann::json::parse(c.cmd("get layer 0 hidden"));
+  EXPECT_EQ(h["data"]["values"].size(), 36u);
+  EXPECT_FALSE(nlohmann::json::parse(c.cmd("frobnicate"))["ok"].get<bool>());
+  EXPECT_EQ(c.cmd("json off"), "ok json off");
+  // Errors are one line; an oversized line is refused and the connection goes on.
+  EXPECT_EQ(c.cmd("set lr 9 0.1").rfind("error: set lr: layer 9", 0), 0u);
+  c.send_raw(std::string(100000, 'x') + "\n");
+  EXPECT_NE(c.line().find("line too long"), std::string::npos);
+  EXPECT_EQ(c.cmd("status").rfind("ok step", 0), 0u);
+  // Several clients at once.
+  {
+    Conn a(port), b(port);
+    a.line();
+    b.line();
+    a.send_raw("status\n");
+    b.send_raw("get step\n");
+    EXPECT_EQ(a.line().rfind("ok step", 0), 0u);
+    EXPECT_EQ(b.line().rfind("ok step", 0), 0u);
+  }
+  const std::string snap = c.cmd("snapshot");
+  EXPECT_EQ(snap.rfind("ok snapshot of step", 0), 0u) << snap;
+  EXPECT_TRUE(fs::exists(out + "/snapshot_" + std::string(10 - std::to_string(s0 + 5).size(), '0') +
+                         std::to_string(s0 + 5) + ".pvm"))
+      << snap;
+  EXPECT_NE(c.cmd("resume").find("resumed"), std::string::npos);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_GT(step_of(c.cmd("status")), s0 + 5);
+  EXPECT_EQ(c.cmd("noise on").rfind("ok noise on", 0), 0u);
+  EXPECT_EQ(c.cmd("freeze_learning").rfind("ok learning frozen", 0), 0u);
+  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+  EXPECT_TRUE(fs::exists(out + "/final.pvm"));
+  EXPECT_NE(p.log().find("finished by command"), std::string::npos) << p.log();
+}
+
+TEST(ServeCli, SlowAndAbusiveClientsNeverStallTraining) {
+  const std::string frames = make_frames("abuse_frames");
+  const std::string out = temp_dir("abuse_out");
+  Background p(train_args(frames, out, "--console 0"), out + "/log.txt");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  std::vector<std::unique_ptr<Conn>> idle;
+  for (int i = 0; i < 10; ++i) idle.push_back(std::make_unique<Conn>(port));  // connect, never send or read
+  Conn flood(port);  // asks for big replies and never reads them
+  std::string burst;
+  for (int i = 0; i < 2000; ++i) burst += "get layer 0 hidden --json\n";
+  std::thread flooder([&] { flood.send_raw(burst); });
+  Conn garbage(port);
+  std::string junk;
+  for (int i = 0; i < 20000; ++i) junk += static_cast<char>((i * 7919) % 251 + 1);
+  garbage.send_raw(junk + "\n");
+  Conn good(port);
+  good.line();
+  const int64_t a = step_of(good.cmd("status"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  const int64_t b = step_of(good.cmd("status"));
+  EXPECT_GT(b - a, 1000) << "training stalled: " << a << " -> " << b;
+  // Too many clients: refused with a message, the rest keep working.
+  std::vector<std::unique_ptr<Conn>> many;
+  for (int i = 0; i < 40; ++i) many.push_back(std::make_unique<Conn>(port));
+  EXPECT_EQ(good.cmd("status").rfind("ok step", 0), 0u);
+  flooder.join();
+  EXPECT_TRUE(p.running());
+  EXPECT_EQ(good.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+}
+
+TEST(ServeCli, TokenIsCheckedOnEveryConnectionAndRequest) {
+  const std::string frames = make_frames("token_frames");
+  const std::string out = temp_dir("token_out");
+  Background p(train_args(frames, out, "--console 0 --dashboard 0 --token s3cret-token"), out + "/log.txt");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  const int dport = std::stoi(p.wait_for("dashboard: http://127\\.0\\.0\\.1:(\\d+)/\\?token=s3cret-token"));
+  Conn c(port);
+  EXPECT_NE(c.line().find("authenticate"), std::string::npos);
+  EXPECT_NE(c.cmd("status").find("not authenticated"), std::string::npos);
+  EXPECT_NE(c.cmd("token wrong-token!").find("wrong token"), std::string::npos);
+  EXPECT_EQ(c.cmd("token s3cret-token"), "ok authenticated");
+  EXPECT_EQ(c.cmd("status").rfind("ok step", 0), 0u);
+  httplib::Client http("127.0.0.1", dport);
+  auto r1 = http.Get("/api/status");
+  ASSERT_TRUE(r1);
+  EXPECT_EQ(r1->status, 403);
+  EXPECT_EQ(http.Get("/")->status, 403);
+  EXPECT_EQ(http.Get("/?token=nope")->status, 403);
+  EXPECT_EQ(http.Get("/?token=s3cret-token")->status, 200);
+  auto r2 = http.Get("/api/status", {{"X-PVM-Token", "s3cret-token"}});
+  ASSERT_TRUE(r2);
+  EXPECT_EQ(r2->status, 200);
+  EXPECT_EQ(http.Post("/api/command", "finish", "text/plain")->status, 403);
+  EXPECT_TRUE(p.running());
+  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+}
+
+TEST(ServeCli, NonLocalAddressGetsAGeneratedToken) {
+  const std::string frames = make_frames("gen_frames");
+  const std::string out = temp_dir("gen_out");
+  Background p(train_args(frames, out, "--console 0 --listen 0.0.0.0"), out + "/log.txt");
+  const std::string tok = p.wait_for("token: ([0-9a-f]{32}) \\(generated");
+  const int port = std::stoi(p.wait_for("console: nc 0\\.0\\.0\\.0 (\\d+)"));
+  Conn c(port);
+  c.line();
+  EXPECT_NE(c.cmd("status").find("not authenticated"), std::string::npos);
+  EXPECT_EQ(c.cmd("token " + tok), "ok authenticated");
+  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+}
+
+TEST(ServeCli, DashboardServesThePageStatusPanelsAndCommands) {
+  const std::string frames = make_frames("dash_frames");
+  const std::string out = temp_dir("dash_out");
+  Background p(train_args(frames, out, "--dashboard 0"), out + "/log.txt");
+  const int dport = std::stoi(p.wait_for("dashboard: http://127\\.0\\.0\\.1:(\\d+)/"));
+  httplib::Client http("127.0.0.1", dport);
+  // The servers are up before the model is loaded: wait for the run.
+  for (int k = 0; k < 200; ++k) {
+    auto s = http.Get("/api/status");
+    if (s && nlohmann::json::parse(s->body).contains("model")) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  auto page = http.Get("/");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  EXPECT_NE(page->body.find("<html"), std::string::npos);
+  EXPECT_EQ(page->body.find("http://"), std::string::npos) << "the page must not load anything from outside";
+  EXPECT_EQ(page->body.find("https://"), std::string::npos);
+  auto st = http.Get("/api/status");
+  ASSERT_TRUE(st);
+  auto j = nlohmann::json::parse(st->body);
+  EXPECT_EQ(j["model"], "tiny");
+  auto img = http.Get("/api/panels.jpg");
+  ASSERT_TRUE(img);
+  ASSERT_EQ(img->status, 200);
+  ASSERT_GT(img->body.size(), 1000u);
+  cv::Mat m = cv::imdecode(std::vector<uchar>(img->body.begin(), img->body.end()), cv::IMREAD_COLOR);
+  EXPECT_EQ(m.cols, 128 * 4);
+  auto pr = http.Post("/api/command", "pause", "text/plain");
+  ASSERT_TRUE(pr);
+  EXPECT_TRUE(nlohmann::json::parse(pr->body)["ok"].get<bool>());
+  const int64_t s0 = nlohmann::json::parse(http.Get("/api/status")->body)["step"].get<int64_t>();
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(nlohmann::json::parse(http.Get("/api/status")->body)["step"].get<int64_t>(), s0);
+  EXPECT_TRUE(nlohmann::json::parse(http.Get("/api/status")->body)["paused"].get<bool>());
+  auto bad = http.Post("/api/command", "no_such_command", "text/plain");
+  EXPECT_FALSE(nlohmann::json::parse(bad->body)["ok"].get<bool>());
+  EXPECT_EQ(http.Get("/api/nothing")->status, 404);
+  EXPECT_TRUE(nlohmann::json::parse(http.Post("/api/command", "finish", "text/plain")->body)["ok"].get<bool>());
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+}
+
+TEST(ServeCli, NoCommandsMeansTheSameResultAsWithoutServers) {
+  const std::string frames = make_frames("same_frames");
+  const std::string a = temp_dir("same_a"), b = temp_dir("same_b");
+  std::string o;
+  const std::string base = "train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                           " --steps 3000 --threads 1 --no-progress --out ";
+  ASSERT_EQ(run_command(kPvm + " " + base + a, o), 0) << o;
+  ASSERT_EQ(run_command(kPvm + " " + base + b + " --console 0 --dashboard 0", o), 0) << o;
+  std::string ia, ib;
+  ASSERT_EQ(run_command(kPvm + " info " + a + "/final.pvm --json", ia), 0);
+  ASSERT_EQ(run_command(kPvm + " info " + b + "/final.pvm --json", ib), 0);
+  EXPECT_EQ(nlohmann::json::parse(ia)["state_hash"], nlohmann::json::parse(ib)["state_hash"]);
+}
+
+TEST(ServeCli, RenderWritesTheMosaicVideoAndStills) {
+  const std::string frames = make_frames("render_frames", 25);
+  const std::string out = temp_dir("render_out");
+  std::string o;
+  ASSERT_EQ(run_command(kPvm + " train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                            " --steps 500 --no-progress --out " + out,
+                        o),
+            0)
+      << o;
+  ASSERT_EQ(run_command(kPvm + " render --snapshot " + out + "/final.pvm --data " + frames + " --out " + out +
+                            "/mosaic.mp4 --png-every 10 --settle 2",
+                        o),
+            0)
+      << o;
+  EXPECT_NE(o.find("25 frames"), std::string::npos) << o;
+  cv::VideoCapture cap(out + "/mosaic.mp4");
+  ASSERT_TRUE(cap.isOpened());
+  EXPECT_EQ(static_cast<int>(cap.get(cv::CAP_PROP_FRAME_COUNT)), 25);
+  for (const char* png : {"/mosaic_000000.png", "/mosaic_000010.png", "/mosaic_000020.png"}) {
+    cv::Mat m = cv::imread(out + png);
+    ASSERT_FALSE(m.empty()) << png;
+    EXPECT_EQ(m.cols, 128 * 4);
+  }
+  EXPECT_NE(
+      run_command(kPvm + " render --snapshot " + out + "/final.pvm --data " + frames + " --out " + out + "/x.txt", o),
+      0);
+  EXPECT_NE(o.find("--out"), std::string::npos) << o;
+}
+
+TEST(ServeCli, TrackWithADashboardServesThePanelsAndRefusesLearningCommands) {
+  const std::string frames = make_frames("track_frames", 20);
+  const std::string out = temp_dir("track_out");
+  std::string o;
+  ASSERT_EQ(run_command(kPvm + " train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                            " --steps 300 --no-progress --out " + out,
+                        o),
+            0)
+      << o;
+  // 20 frames x 20,000 settle steps: seconds of tracking, time enough to connect.
+  Background p("track --snapshot " + out + "/final.pvm --data " + frames + " --settle 20000 --console 0 --dashboard 0",
+               out + "/track_log.txt");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  const int dport = std::stoi(p.wait_for("dashboard: http://127\\.0\\.0\\.1:(\\d+)/"));
+  Conn c(port);
+  c.line();
+  EXPECT_NE(c.cmd("pause").find("paused"), std::string::npos);
+  EXPECT_EQ(c.cmd("status").rfind("ok step", 0), 0u);
+  EXPECT_NE(c.cmd("set lr all 0.1").find("not available in `pvm track`"), std::string::npos);
+  EXPECT_NE(c.cmd("dream on").find("not available in `pvm track`"), std::string::npos);
+  EXPECT_EQ(c.cmd("get unit 0 hidden").rfind("ok unit 0", 0), 0u);
+  httplib::Client http("127.0.0.1", dport);
+  auto img = http.Get("/api/panels.jpg");
+  ASSERT_TRUE(img);
+  EXPECT_EQ(img->status, 200);
+  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+  EXPECT_NE(p.log().find("pvm track:"), std::string::npos) << p.log();
+}
+
+TEST(ServeCli, BadServeOptionsAreOneLineErrors) {
+  const std::string frames = make_frames("badopt_frames", 5);
+  const std::string out = temp_dir("badopt_out");
+  std::string o;
+  const std::string base = "train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                           " --steps 10 --no-progress --out " + out;
+  EXPECT_EQ(run_command(kPvm + " " + base + " --console 70000", o), 2);
+  EXPECT_NE(o.find("--console 70000"), std::string::npos) << o;
+  EXPECT_EQ(run_command(kPvm + " " + base + " --dashboard 0 --token short", o), 2);
+  EXPECT_NE(o.find("--token"), std::string::npos) << o;
+  // A port that is taken.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ::listen(fd, 1);
+  socklen_t len = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  const int taken = ntohs(a.sin_port);
+  EXPECT_EQ(run_command(kPvm + " " + base + " --console " + std::to_string(taken), o), 2);
+  EXPECT_NE(o.find("--console " + std::to_string(taken)), std::string::npos) << o;
+  EXPECT_EQ(run_command(kPvm + " " + base + " --dashboard " + std::to_string(taken), o), 2);
+  EXPECT_NE(o.find("--dashboard " + std::to_string(taken)), std::string::npos) << o;
+  ::close(fd);
+}
+
+}  // namespace

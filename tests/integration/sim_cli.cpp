@@ -1,0 +1,180 @@
+// End-to-end tests of the virtual world's commands: `pvm synth` (readable by load_sequences, `pvm
+// bench` and `pvm train --supervised`; deterministic; bad input refused with no output) and `pvm
+// approach` (summary files, videos, bad input).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "pvm/dataset.h"
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using pvm::test::run_command;
+using pvm::test::source_path;
+using pvm::test::temp_dir;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out;
+};
+
+Result pvm_cmd(const std::string& args) {
+  Result r;
+  r.code = run_command(std::string(PVM_EXE) + " " + args, r.out);
+  return r;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+// A whole synth output as one string (every file's name and bytes), for comparisons.
+std::string tree_bytes(const fs::path& root) {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(root))
+    if (e.is_regular_file() && e.path().filename() != "manifest.json" && e.path().filename() != "sequence.json")
+      files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  std::string all;
+  for (const auto& f : files) all += fs::relative(f, root).string() + "\n" + slurp(f);
+  return all;
+}
+
+TEST(SimCli, SynthWritesLabeledSequencesThatLoadAndAreDeterministic) {
+  const std::string dir = temp_dir("synth");
+  const std::string a = dir + "/a", b = dir + "/b", c = dir + "/c";
+  Result r = pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 3 --out " + a + " --no-progress");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("wrote 2 sequences"), std::string::npos) << r.out;
+  const auto seqs = pvm::load_sequences(a);
+  ASSERT_EQ(seqs.size(), 2u);
+  const nlohmann::json m = read_json(fs::path(a) / "manifest.json");
+  ASSERT_EQ(m["format"], "pvm-synth");
+  ASSERT_EQ(m["sequences"].size(), 2u);
+  for (size_t k = 0; k < seqs.size(); ++k) {
+    const auto& s = seqs[k];
+    EXPECT_EQ(s.format, "pvm");
+    EXPECT_TRUE(s.labeled);
+    EXPECT_EQ(s.frame_count, 15);
+    EXPECT_EQ(s.width, 48);
+    EXPECT_EQ(s.height, 48);
+    ASSERT_EQ(s.boxes.size(), 15u);
+    int present = 0;
+    for (const auto& bx : s.boxes) {
+      if (!bx) continue;
+      ++present;
+      EXPECT_GE(bx->x, 0);
+      EXPECT_GE(bx->y, 0);
+      EXPECT_LE(bx->x + bx->w, 48);
+      EXPECT_LE(bx->y + bx->h, 48);
+    }
+    const auto& ms = m["sequences"][k];
+    EXPECT_EQ(ms["name"], s.name);
+    EXPECT_EQ(ms["present"].get<int>(), present);
+    EXPECT_EQ(ms["absent"].get<int>(), 15 - present);
+    EXPECT_TRUE(fs::exists(fs::path(a) / ms["dir"].get<std::string>() / "truth.csv"));
+  }
+  EXPECT_FALSE(fs::exists(a + ".tmp"));
+  // Same seed: the same bytes; another seed: other frames.
+  ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 3 --out " + b + " --no-progress").code, 0);
+  ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 4 --out " + c + " --no-progress").code, 0);
+  EXPECT_EQ(tree_bytes(a), tree_bytes(b));
+  EXPECT_NE(slurp(fs::path(a) / seqs[0].name / "frames/000005.png"),
+            slurp(fs::path(c) / pvm::load_sequences(c)[0].name / "frames/000005.png"));
+  // A second run replaces an earlier synth output.
+  r = pvm_cmd("synth --scenes 1 --frames 4 --size 32 --seed 3 --out " + a + " --no-progress --camera robot");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(pvm::load_sequences(a).size(), 1u);
+}
+
+TEST(SimCli, SynthOutputFeedsBenchAndSupervisedTraining) {
+  const std::string dir = temp_dir("synth_use");
+  const std::string data = dir + "/data";
+  ASSERT_EQ(pvm_cmd("synth --scenes 1 --frames 20 --size 48 --seed 5 --out " + data + " --no-progress").code, 0);
+  Result r = pvm_cmd("bench --trackers gt,null --data " + data + " --out " + dir + "/bench");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json s = read_json(fs::path(dir) / "bench/summary.json");
+  EXPECT_NE(s.dump().find("\"gt\""), std::string::npos);
+  r = pvm_cmd("train --model " + source_path("model_zoo/tiny.json") + " --supervised --data " + data +
+              " --steps 30 --log-every 10 --no-progress --out " + dir + "/train");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(fs::path(dir) / "train/final.pvm"));
+}
+
+TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
+  const std::string dir = temp_dir("synth_bad");
+  const std::string out = dir + "/never";
+  struct Case {
+    std::string args, needle;
+  };
+  const Case cases[] = {
+      {"--scenes 0 --frames 10", "--scenes"},
+      {"--scenes 1 --frames 1", "--frames"},
+      {"--scenes 1 --frames 10 --size 3x", "--size"},
+      {"--scenes 1 --frames 10 --size 4", "--size"},
+      {"--scenes 1 --frames 10 --object banana", "--object"},
+      {"--scenes 1 --frames 10 --camera drone", "--camera"},
+      {"--scenes 1 --frames 10 --label most", "--label"},
+  };
+  for (const auto& c : cases) {
+    Result r = pvm_cmd("synth " + c.args + " --out " + out + " --no-progress");
+    EXPECT_NE(r.code, 0) << c.args;
+    EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find("pvm: "), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(out)) << c.args;
+    EXPECT_FALSE(fs::exists(out + ".tmp")) << c.args;
+  }
+  // An existing folder that is not a synth output is never touched.
+  fs::create_directories(dir + "/mine");
+  std::ofstream(dir + "/mine/keep.txt") << "x";
+  Result r = pvm_cmd("synth --scenes 1 --frames 3 --size 32 --out " + dir + "/mine --no-progress");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("not a `pvm synth` output"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/mine/keep.txt"));
+}
+
+TEST(SimCli, ApproachWithGroundTruthWritesSummaryAndVideo) {
+  const std::string out = temp_dir("approach") + "/gt";
+  Result r = pvm_cmd("approach --tracker gt --trials 3 --size 48 --seed 2 --videos 1 --out " + out + " --no-progress");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json s = read_json(fs::path(out) / "summary.json");
+  ASSERT_EQ(s["trackers"].size(), 1u);
+  EXPECT_EQ(s["trackers"][0]["tracker"], "gt");
+  EXPECT_EQ(s["trackers"][0]["successes"].get<int>(), 3);
+  EXPECT_GT(s["trackers"][0]["mean_time_s"].get<double>(), 0.2);
+  EXPECT_LT(s["trackers"][0]["mean_time_s"].get<double>(), 10.0);
+  const std::string trials = slurp(fs::path(out) / "trials.csv");
+  EXPECT_EQ(std::count(trials.begin(), trials.end(), '\n'), 4);
+  EXPECT_TRUE(fs::exists(fs::path(out) / "summary.csv"));
+  EXPECT_GT(fs::file_size(fs::path(out) / "videos/gt_trial000.mp4"), 1000u);
+  EXPECT_FALSE(fs::exists(fs::path(out) / "videos/gt_trial001.mp4"));
+}
+
+TEST(SimCli, ApproachRefusesBadArguments) {
+  const std::string out = temp_dir("approach_bad") + "/x";
+  Result r = pvm_cmd("approach --tracker bogus --trials 2 --out " + out);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("unknown tracker 'bogus'"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker gt --trials 0 --out " + out);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("--trials"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker pvm:/nonexistent/x.pvm --trials 1 --out " + out);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("x.pvm"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+}  // namespace
