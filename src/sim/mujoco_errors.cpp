@@ -15,8 +15,11 @@ namespace pvm::sim {
 namespace {
 
 void on_error(const char* msg) {
-  throw SimError(std::string("MuJoCo error: ") + msg +
-                 " — check the scene's MJCF and that an OpenGL context is current (docs/virtual-world.md)");
+  // Appended piece by piece: GCC 12 warns (falsely, bug 105651) about operator+ chains on strings here.
+  std::string what = "MuJoCo error: ";
+  what.append(msg ? msg : "(no message)");
+  what.append(" — check the scene's MJCF and that an OpenGL context is current (docs/virtual-world.md)");
+  throw SimError(what);
 }
 
 std::atomic<int> warnings{0};

@@ -299,7 +299,7 @@ TEST(StepOrder, DeepDreamIgnoresTheFrame) {
       else n->step(f.data());
     }
   }
-  EXPECT_EQ(a.state_hash(), c.state_hash());
+  EXPECT_EQ(a.params_hash(), c.params_hash());  // (the orders hold different forward buffers between steps)
   for (Network* n : {&a, &b, &c}) n->learning().deep_dream = true;
   for (int t = 0; t < 4; ++t) {
     auto f1 = random_frame(s, rng), f2 = random_frame(s, rng);
@@ -308,7 +308,9 @@ TEST(StepOrder, DeepDreamIgnoresTheFrame) {
     c.step_three_phase(f2.data());
   }
   EXPECT_EQ(a.state_hash(), b.state_hash());
-  EXPECT_EQ(a.state_hash(), c.state_hash());
+  EXPECT_EQ(a.params_hash(), c.params_hash());
+  for (size_t l = 0; l < a.last_stats().prediction_error.size(); ++l)
+    EXPECT_EQ(a.last_stats().prediction_error[l], c.last_stats().prediction_error[l]);
   // Off again: the frame counts.
   auto f1 = random_frame(s, rng), f2 = random_frame(s, rng);
   a.learning().deep_dream = false;

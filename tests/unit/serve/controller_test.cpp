@@ -335,7 +335,7 @@ TEST(ServeControl, DeepDreamNeedsNetworkSupportOrWorks) {
   r.run_to(1);
   Reply d = r.now("deep_dream on");
   EXPECT_EQ(d.format(false).find('\n'), std::string::npos);
-  if (!d.ok) EXPECT_NE(d.text.find("deep_dream"), std::string::npos);
+  EXPECT_TRUE(d.ok) << d.text;  // the network implements deep dream
 }
 
 TEST(ServeInput, ModesTouchTheRightPixels) {
