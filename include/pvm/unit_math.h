@@ -79,9 +79,11 @@ void update2_then_forward_matrix(const MatrixView& W, const float* a_train, cons
 void backprop_then_update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu,
                                  float* err, int inputs_needed);
 
-// The kernel implementations: "avx512" (chosen when the CPU has AVX-512F) and "portable" (plain C++,
-// vectorised by the compiler for the build's target). PVM_KERNELS=portable|avx512 in the environment
-// overrides the choice at start-up; set_kernels() changes it (tests and benchmarks).
+// The kernel implementations: "avx512" (chosen when the CPU has AVX-512: the forward pass in 512-bit
+// registers, the updates as "portable"), "avx512-full" (every kernel in 512-bit registers) and
+// "portable" (plain C++, vectorised by the compiler for the build's target). All give the same bits.
+// PVM_KERNELS=portable|avx512|avx512-full in the environment overrides the choice at start-up;
+// set_kernels() changes it (tests and benchmarks).
 const char* kernels_name();
 // Returns false (and changes nothing) for an unknown name or one the CPU cannot run.
 bool set_kernels(const std::string& name);

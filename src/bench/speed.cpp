@@ -9,6 +9,10 @@
 #include <string>
 #include <thread>
 
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 namespace pvm {
 
 const char* to_string(StreamKind k) {
@@ -34,14 +38,27 @@ double median(std::vector<double> v) {
 float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo, size_t hi) {
   switch (kind) {
     case StreamKind::kRead: {
-      // Eight partial sums: the loop is bound by loads, not by the add latency.
-      float s[16] = {};
       size_t i = lo;
+      float t = 0;
+#if defined(__AVX2__)
+      // Four independent 8-wide sums: bound by the loads, not by the add latency.
+      __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
+      for (; i + 32 <= hi; i += 32) {
+        s0 = _mm256_add_ps(s0, _mm256_loadu_ps(a + i));
+        s1 = _mm256_add_ps(s1, _mm256_loadu_ps(a + i + 8));
+        s2 = _mm256_add_ps(s2, _mm256_loadu_ps(a + i + 16));
+        s3 = _mm256_add_ps(s3, _mm256_loadu_ps(a + i + 24));
+      }
+      alignas(32) float lanes[8];
+      _mm256_store_ps(lanes, _mm256_add_ps(_mm256_add_ps(s0, s1), _mm256_add_ps(s2, s3)));
+      for (float v : lanes) t += v;
+#else
+      float s[16] = {};
       for (; i + 16 <= hi; i += 16)
         for (int k = 0; k < 16; ++k) s[k] += a[i + k];
-      for (; i < hi; ++i) s[0] += a[i];
-      float t = 0;
       for (float v : s) t += v;
+#endif
+      for (; i < hi; ++i) t += a[i];
       return t;
     }
     case StreamKind::kTriad:

@@ -18,8 +18,11 @@ struct KernelSet {
 };
 
 extern const KernelSet kPortable;
-// nullptr when this build has no AVX-512 implementation or the CPU lacks AVX-512F.
+// nullptr when this build has no AVX-512 implementation or the CPU lacks AVX-512F/VL/DQ.
+// avx512: AVX-512 forward pass, portable updates (the default where available); avx512_full: every
+// kernel in 512-bit registers.
 const KernelSet* avx512();
+const KernelSet* avx512_full();
 
 // The input segments a row is processed in: [0, in) or [0, skip.begin) and [skip.end, in).
 struct Segments {

@@ -32,18 +32,33 @@ inline __mmask16 lane_mask(int lo, int hi) {
   return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
 
-// f(i0, mask) over the 16-aligned chunks of [b, e); full chunks get the constant all-ones mask.
+// Loads and stores of a chunk: plain for full chunks (kFull), masked at segment edges.
+template <bool kFull>
+inline __m512 ld(const float* p, __mmask16 k) {
+  if constexpr (kFull) return _mm512_loadu_ps(p);
+  else return _mm512_maskz_loadu_ps(k, p);
+}
+template <bool kFull>
+inline void st(float* p, __mmask16 k, __m512 v) {
+  if constexpr (kFull) _mm512_storeu_ps(p, v);
+  else _mm512_mask_storeu_ps(p, k, v);
+}
+
+// f.operator()<kFull>(i0, mask) over the 16-aligned chunks of [b, e).
 template <class F>
 inline void chunks(int b, int e, F&& f) {
   if (b >= e) return;
   int i0 = b & ~15;
   if (i0 < b || e - i0 < 16) {
-    f(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
+    f.template operator()<false>(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
     i0 += 16;
   }
-  for (; i0 + 16 <= e; i0 += 16) f(i0, static_cast<__mmask16>(0xFFFF));
-  if (i0 < e) f(i0, lane_mask(0, e - i0));
+  for (; i0 + 16 <= e; i0 += 16) f.template operator()<true>(i0, static_cast<__mmask16>(0xFFFF));
+  if (i0 < e) f.template operator()<false>(i0, lane_mask(0, e - i0));
 }
+
+// Software prefetch distance of the forward pass (floats ahead in each row stream).
+constexpr int kReadAhead = 1024;
 
 // Four rows at a time: four independent accumulation chains (and reductions) in flight. Each row's
 // own sums are exactly those of the one-row loop.
@@ -55,12 +70,16 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
     const float* w = W.w + static_cast<size_t>(j) * in;
     __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
     for (int g = 0; g < seg.n; ++g)
-      chunks(seg.b[g], seg.e[g], [&](int i0, __mmask16 k) {
-        const __m512 x = _mm512_maskz_loadu_ps(k, a + i0);
-        s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + i0)));
-        s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + in + i0)));
-        s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + 2 * in + i0)));
-        s3 = _mm512_add_ps(s3, _mm512_mul_ps(x, _mm512_maskz_loadu_ps(k, w + 3 * in + i0)));
+      chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
+        const __m512 x = ld<F>(a + i0, k);
+        _mm_prefetch(reinterpret_cast<const char*>(w + i0 + kReadAhead), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + in + i0 + kReadAhead), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + 2 * in + i0 + kReadAhead), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + 3 * in + i0 + kReadAhead), _MM_HINT_T0);
+        s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, ld<F>(w + i0, k)));
+        s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, ld<F>(w + in + i0, k)));
+        s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, ld<F>(w + 2 * in + i0, k)));
+        s3 = _mm512_add_ps(s3, _mm512_mul_ps(x, ld<F>(w + 3 * in + i0, k)));
       });
     acc[j] = reduce16(s0);
     acc[j + 1] = reduce16(s1);
@@ -71,8 +90,8 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
     const float* w = W.w + static_cast<size_t>(j) * in;
     __m512 s = _mm512_setzero_ps();
     for (int g = 0; g < seg.n; ++g)
-      chunks(seg.b[g], seg.e[g], [&](int i0, __mmask16 k) {
-        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a + i0), _mm512_maskz_loadu_ps(k, w + i0)));
+      chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
+        s = _mm512_add_ps(s, _mm512_mul_ps(ld<F>(a + i0, k), ld<F>(w + i0, k)));
       });
     acc[j] = reduce16(s);
   }
@@ -83,10 +102,10 @@ void backprop(const MatrixView& W, const float* delta, float* err, int need) {
   for (int j = 0; j < W.out; ++j) {
     const float* w = W.w + static_cast<size_t>(j) * W.in;
     const __m512 dj = _mm512_set1_ps(delta[j]);
-    chunks(0, need, [&](int i0, __mmask16 k) {
-      const __m512 e = _mm512_add_ps(_mm512_maskz_loadu_ps(k, err + i0),
-                                     _mm512_mul_ps(_mm512_maskz_loadu_ps(k, w + i0), dj));
-      _mm512_mask_storeu_ps(err + i0, k, e);
+    chunks(0, need, [&]<bool F>(int i0, __mmask16 k) {
+      const __m512 e = _mm512_add_ps(ld<F>(err + i0, k),
+                                     _mm512_mul_ps(ld<F>(w + i0, k), dj));
+      st<F>(err + i0, k, e);
     });
   }
 }
@@ -99,11 +118,11 @@ void update(const MatrixView& W, const float* a, const float* delta, float eta, 
     float* m = W.m + static_cast<size_t>(j) * W.in;
     const __m512 g = _mm512_set1_ps(eta * delta[j]);
     for (int q = 0; q < seg.n; ++q)
-      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
-        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a + i0)),
-                                       _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
-        _mm512_mask_storeu_ps(m + i0, k, d);
-        _mm512_mask_storeu_ps(w + i0, k, _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), d));
+      chunks(seg.b[q], seg.e[q], [&]<bool F>(int i0, __mmask16 k) {
+        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, ld<F>(a + i0, k)),
+                                       _mm512_mul_ps(vmu, ld<F>(m + i0, k)));
+        st<F>(m + i0, k, d);
+        st<F>(w + i0, k, _mm512_add_ps(ld<F>(w + i0, k), d));
       });
   }
 }
@@ -118,13 +137,13 @@ void update_forward(const MatrixView& W, const float* a_train, const float* delt
     const __m512 g = _mm512_set1_ps(eta * delta[j]);
     __m512 s = _mm512_setzero_ps();
     for (int q = 0; q < seg.n; ++q)
-      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
-        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a_train + i0)),
-                                       _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
-        const __m512 nw = _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), d);
-        _mm512_mask_storeu_ps(m + i0, k, d);
-        _mm512_mask_storeu_ps(w + i0, k, nw);
-        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a_new + i0), nw));
+      chunks(seg.b[q], seg.e[q], [&]<bool F>(int i0, __mmask16 k) {
+        const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, ld<F>(a_train + i0, k)),
+                                       _mm512_mul_ps(vmu, ld<F>(m + i0, k)));
+        const __m512 nw = _mm512_add_ps(ld<F>(w + i0, k), d);
+        st<F>(m + i0, k, d);
+        st<F>(w + i0, k, nw);
+        s = _mm512_add_ps(s, _mm512_mul_ps(ld<F>(a_new + i0, k), nw));
       });
     acc[j] = reduce16(s);
   }
@@ -140,15 +159,15 @@ void update2_forward(const MatrixView& W, const float* a_train, const float* d1,
     const __m512 g1 = _mm512_set1_ps(eta * d1[j]), g2 = _mm512_set1_ps(eta * d2[j]);
     __m512 s = _mm512_setzero_ps();
     for (int q = 0; q < seg.n; ++q)
-      chunks(seg.b[q], seg.e[q], [&](int i0, __mmask16 k) {
-        const __m512 a = _mm512_maskz_loadu_ps(k, a_train + i0);
-        const __m512 u1 = _mm512_add_ps(_mm512_mul_ps(g1, a), _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
-        const __m512 w1 = _mm512_add_ps(_mm512_maskz_loadu_ps(k, w + i0), u1);
+      chunks(seg.b[q], seg.e[q], [&]<bool F>(int i0, __mmask16 k) {
+        const __m512 a = ld<F>(a_train + i0, k);
+        const __m512 u1 = _mm512_add_ps(_mm512_mul_ps(g1, a), _mm512_mul_ps(vmu, ld<F>(m + i0, k)));
+        const __m512 w1 = _mm512_add_ps(ld<F>(w + i0, k), u1);
         const __m512 u2 = _mm512_add_ps(_mm512_mul_ps(g2, a), _mm512_mul_ps(vmu, u1));
         const __m512 nw = _mm512_add_ps(w1, u2);
-        _mm512_mask_storeu_ps(m + i0, k, u2);
-        _mm512_mask_storeu_ps(w + i0, k, nw);
-        s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, a_new + i0), nw));
+        st<F>(m + i0, k, u2);
+        st<F>(w + i0, k, nw);
+        s = _mm512_add_ps(s, _mm512_mul_ps(ld<F>(a_new + i0, k), nw));
       });
     acc[j] = reduce16(s);
   }
@@ -163,32 +182,51 @@ void backprop_update(const MatrixView& W, const float* a, const float* delta, fl
     float* m = W.m + static_cast<size_t>(j) * W.in;
     const __m512 dj = _mm512_set1_ps(delta[j]);
     const __m512 g = _mm512_set1_ps(eta * delta[j]);
-    chunks(0, W.in, [&](int i0, __mmask16 k) {
-      const __m512 wo = _mm512_maskz_loadu_ps(k, w + i0);
-      if (i0 < need) {
+    chunks(0, W.in, [&]<bool F>(int i0, __mmask16 k) {
+      const __m512 wo = ld<F>(w + i0, k);
+      if (F && i0 + 16 <= need) {
+        _mm512_storeu_ps(err + i0, _mm512_add_ps(_mm512_loadu_ps(err + i0), _mm512_mul_ps(wo, dj)));
+      } else if (i0 < need) {
         const __mmask16 ke = k & lane_mask(0, need - i0 < 16 ? need - i0 : 16);
         _mm512_mask_storeu_ps(err + i0, ke, _mm512_add_ps(_mm512_maskz_loadu_ps(ke, err + i0), _mm512_mul_ps(wo, dj)));
       }
-      const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, _mm512_maskz_loadu_ps(k, a + i0)),
-                                     _mm512_mul_ps(vmu, _mm512_maskz_loadu_ps(k, m + i0)));
-      _mm512_mask_storeu_ps(m + i0, k, d);
-      _mm512_mask_storeu_ps(w + i0, k, _mm512_add_ps(wo, d));
+      const __m512 d = _mm512_add_ps(_mm512_mul_ps(g, ld<F>(a + i0, k)),
+                                     _mm512_mul_ps(vmu, ld<F>(m + i0, k)));
+      st<F>(m + i0, k, d);
+      st<F>(w + i0, k, _mm512_add_ps(wo, d));
     });
   }
 }
 
-const KernelSet kAvx512 = {"avx512", preactivate, backprop, update, update_forward, update2_forward,
-                           backprop_update};
+// The forward pass (frozen steps, tracking) uses the AVX-512 kernel. The update kernels are the
+// portable ones (vectorised by the compiler with 256-bit registers): rows start at any float offset,
+// so every 64-byte store of a 512-bit update straddles two cache lines, and on the CPU this was
+// measured on (AMD EPYC, Zen 5) the 512-bit fused update streamed 34 GB/s against 47 GB/s for the
+// 256-bit one (bench_step BM_Kernel). The zmm update kernels stay here, tested bit for bit against the
+// portable ones, for CPUs where they pay.
+const KernelSet kAvx512Full = {"avx512-full", preactivate, backprop, update, update_forward, update2_forward,
+                               backprop_update};
+const KernelSet kAvx512 = {"avx512",
+                           preactivate,
+                           kPortable.backprop,
+                           kPortable.update,
+                           kPortable.update_forward,
+                           kPortable.update2_forward,
+                           kPortable.backprop_update};
+
+bool cpu_ok() {
+  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                         __builtin_cpu_supports("avx512dq");
+  return ok;
+}
 
 }  // namespace
 
-const KernelSet* avx512() {
-  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-                         __builtin_cpu_supports("avx512dq");
-  return ok ? &kAvx512 : nullptr;
-}
+const KernelSet* avx512() { return cpu_ok() ? &kAvx512 : nullptr; }
+const KernelSet* avx512_full() { return cpu_ok() ? &kAvx512Full : nullptr; }
 #else
 const KernelSet* avx512() { return nullptr; }
+const KernelSet* avx512_full() { return nullptr; }
 #endif
 
 }  // namespace pvm::kernels

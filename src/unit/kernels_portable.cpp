@@ -3,6 +3,10 @@
 // implementations give the same bits.
 #include "unit/kernels.h"
 
+#ifndef PVM_PREFETCH_FLOATS
+#define PVM_PREFETCH_FLOATS 1024
+#endif
+
 namespace pvm::kernels {
 namespace {
 
@@ -23,6 +27,16 @@ inline void chunks(int b, int e, F&& f) {
     const int lo = i0 < b ? b - i0 : 0;
     const int hi = e - i0 < 16 ? e - i0 : 16;
     f(i0, lo, hi);
+  }
+}
+
+// Software prefetch a fixed distance ahead in both streams of an update (one cache line per chunk):
+// matrices are a few hundred KiB, too short for the hardware prefetcher to reach full depth on its own.
+constexpr int kPrefetchFloats = PVM_PREFETCH_FLOATS;
+inline void prefetch_ahead(const float* w, const float* m) {
+  if constexpr (kPrefetchFloats > 0) {
+    __builtin_prefetch(w + kPrefetchFloats, 1, 0);
+    __builtin_prefetch(m + kPrefetchFloats, 1, 0);
   }
 }
 
@@ -56,6 +70,7 @@ void update(const MatrixView& W, const float* a, const float* delta, float eta, 
     const float g = eta * delta[j];
     for (int s = 0; s < seg.n; ++s)
       for (int i = seg.b[s]; i < seg.e[s]; ++i) {
+        if ((i & 15) == 0) prefetch_ahead(w + i, m + i);
         const float d = g * a[i] + mu * m[i];
         m[i] = d;
         w[i] = w[i] + d;
@@ -73,6 +88,7 @@ void update_forward(const MatrixView& W, const float* a_train, const float* delt
     Lanes s;
     for (int q = 0; q < seg.n; ++q)
       chunks(seg.b[q], seg.e[q], [&](int i0, int lo, int hi) {
+        prefetch_ahead(w + i0, m + i0);
         for (int k = lo; k < hi; ++k) {
           const int i = i0 + k;
           const float d = g * a_train[i] + mu * m[i];
@@ -96,6 +112,7 @@ void update2_forward(const MatrixView& W, const float* a_train, const float* d1,
     Lanes s;
     for (int q = 0; q < seg.n; ++q)
       chunks(seg.b[q], seg.e[q], [&](int i0, int lo, int hi) {
+        prefetch_ahead(w + i0, m + i0);
         for (int k = lo; k < hi; ++k) {
           const int i = i0 + k;
           const float u1 = g1 * a_train[i] + mu * m[i];
@@ -120,6 +137,7 @@ void backprop_update(const MatrixView& W, const float* a, const float* delta, fl
     const float dj = delta[j];
     const float g = eta * dj;
     for (int i = 0; i < need; ++i) err[i] = err[i] + w[i] * dj;
+    for (int i = 0; i < W.in; i += 16) prefetch_ahead(w + i, m + i);
     for (int i = 0; i < W.in; ++i) {
       const float d = g * a[i] + mu * m[i];
       m[i] = d;

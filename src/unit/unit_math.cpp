@@ -14,6 +14,7 @@ namespace {
 const kernels::KernelSet* initial_kernels() {
   const char* env = std::getenv("PVM_KERNELS");
   if (env && std::string(env) == "portable") return &kernels::kPortable;
+  if (env && std::string(env) == "avx512-full" && kernels::avx512_full()) return kernels::avx512_full();
   if (const kernels::KernelSet* k = kernels::avx512()) return k;
   return &kernels::kPortable;
 }
@@ -38,12 +39,17 @@ bool set_kernels(const std::string& name) {
     active().store(kernels::avx512());
     return true;
   }
+  if (name == "avx512-full" && kernels::avx512_full()) {
+    active().store(kernels::avx512_full());
+    return true;
+  }
   return false;
 }
 
 std::vector<std::string> available_kernels() {
   std::vector<std::string> v;
   if (kernels::avx512()) v.push_back("avx512");
+  if (kernels::avx512_full()) v.push_back("avx512-full");
   v.push_back("portable");
   return v;
 }

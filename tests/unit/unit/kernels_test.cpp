@@ -114,10 +114,13 @@ TEST_F(KernelSets, PortableIsAlwaysAvailable) {
 TEST_F(KernelSets, ImplementationsAgreeBitForBit) {
   const auto av = available_kernels();
   if (av.size() < 2) GTEST_SKIP() << "only the portable kernels run on this CPU";
-  const auto a = run_all("avx512", true);
   const auto b = run_all("portable", true);
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i] == b[i]) << "case " << i / 6 << " kernel " << i % 6;
+  for (const std::string& impl : av) {
+    if (impl == "portable") continue;
+    const auto a = run_all(impl, true);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i] == b[i]) << impl << " case " << i / 6 << " kernel " << i % 6;
+  }
 }
 
 // Skipping zero-input, zero-momentum inputs gives exactly what processing them gives.
