@@ -7,6 +7,7 @@
 #include <iostream>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -102,7 +103,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     std::cout << "\n";
   }
   std::cout << "\n  learning step: 16 bytes per parameter (weight and momentum read and written), roofline = "
-               "read-modify-write\n  frozen step: 4 bytes per parameter (weights read), roofline = read\n\n";
+               "read-modify-write\n  frozen step: 4 bytes per parameter (weights read), roofline = read\n"
+               "  (each 'roof' figure divides by that stream measured just before and after the step run)\n\n";
   std::cout << fmt::format("{:<26}{:>9}{:>9}{:>5}{:>11}{:>7}{:>6}{:>11}{:>7}{:>6}{:>11}{:>6}\n", "model", "params",
                            "state", "thr", "learn st/s", "GB/s", "roof", "frozen st/s", "GB/s", "roof", "infer st/s",
                            "roof");
@@ -118,14 +120,24 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       base_full = current_rss_bytes();
       const bool reset = reset_peak_rss();
       StepSpeed L, F, I;
+      // Each step figure is paired with the stream it is compared with, measured just before and
+      // just after it (mean of the two), so that the drift of a shared machine cancels in the ratio.
+      auto paired = [&](StreamKind k, auto&& run) {
+        const double b0 = stream_bandwidth(k, t, 3);
+        StepSpeed r = run();
+        const double b1 = stream_bandwidth(k, t, 3);
+        return std::make_pair(r, 0.5 * (b0 + b1));
+      };
+      double bw_l = 0, bw_f = 0, bw_i = 0;
       {
         Network net(spec, 1, t);
         full_state = state_bytes(net);
         set_speed_learning(net, true);
-        L = measure_steps(net, o.repeats, o.seconds);
-        set_speed_learning(net, false);
-        F = measure_steps(net, o.repeats, o.seconds);
+        measure_steps(net, 1, 0.1);  // every buffer touched; the memory figure is taken before the streams run
         if (reset) peak_full = std::max(peak_full, peak_rss_bytes() - base_full);
+        std::tie(L, bw_l) = paired(StreamKind::kReadModifyWrite, [&] { return measure_steps(net, o.repeats, o.seconds); });
+        set_speed_learning(net, false);
+        std::tie(F, bw_f) = paired(StreamKind::kRead, [&] { return measure_steps(net, o.repeats, o.seconds); });
       }
       if (!o.no_inference) {
         base_infer = current_rss_bytes();
@@ -133,12 +145,13 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         Network net(spec, 1, t, NetworkOptions{.inference_only = true});
         infer_state = state_bytes(net);
         set_speed_learning(net, false);
-        I = measure_steps(net, o.repeats, o.seconds);
+        measure_steps(net, 1, 0.1);
         if (r2) peak_infer = std::max(peak_infer, peak_rss_bytes() - base_infer);
+        std::tie(I, bw_i) = paired(StreamKind::kRead, [&] { return measure_steps(net, o.repeats, o.seconds); });
       }
-      const double rl = L.gb_per_s / bw[{static_cast<int>(StreamKind::kReadModifyWrite), t}];
-      const double rf = F.gb_per_s / bw[{static_cast<int>(StreamKind::kRead), t}];
-      const double ri = I.gb_per_s / bw[{static_cast<int>(StreamKind::kRead), t}];
+      const double rl = L.gb_per_s / bw_l;
+      const double rf = F.gb_per_s / bw_f;
+      const double ri = o.no_inference ? 0.0 : I.gb_per_s / bw_i;
       learn_rate[t] = L.steps_per_s;
       frozen_rate[t] = F.steps_per_s;
       std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>11.1f}{:>7.1f}{:>5.0f}%", spec.name,
@@ -147,6 +160,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps_per_s, 100 * ri);
       std::cout << "\n" << std::flush;
       nlohmann::json row = {{"threads", t},
+                            {"rmw_gb_per_s_paired", bw_l},
+                            {"read_gb_per_s_paired", bw_f},
                             {"learning_steps_per_s", L.steps_per_s},
                             {"learning_gb_per_s", L.gb_per_s},
                             {"learning_fraction_of_rmw", rl},

@@ -44,7 +44,8 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
     // GB/s = 16 (learning) or 4 (frozen) bytes per parameter per step; fractions against the streams.
     EXPECT_NEAR(r["learning_gb_per_s"].get<double>(), learn * params * 16e-9, 1e-9 * learn * params);
     EXPECT_NEAR(r["frozen_gb_per_s"].get<double>(), frozen * params * 4e-9, 1e-9 * frozen * params);
-    const double rmw = j["bandwidth"]["read-modify-write"][std::to_string(t)];
+    const double rmw = r["rmw_gb_per_s_paired"];
+    EXPECT_GT(rmw, 0.1) << t;
     EXPECT_NEAR(r["learning_fraction_of_rmw"].get<double>(), r["learning_gb_per_s"].get<double>() / rmw, 1e-9);
   }
   // The network's state: params (weights + momenta) + unit state + published vectors, in bytes.
