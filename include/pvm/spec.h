@@ -101,6 +101,8 @@ struct ModelSpec {
   bool compat_top_duplicate = false;
   bool compat_uint8_wrap = false;
   bool compat_first_frame_duplicate = false;
+  // Supervised training restarts the labeled stream at frame 0 after every snapshot (§3.4).
+  bool compat_supervised_reset = false;
 
   // --- reference keys kept for round-tripping (no effect on the maths) ---
   std::string dataset = "short";

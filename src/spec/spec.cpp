@@ -101,7 +101,7 @@ const std::vector<KeyInfo>& key_table() {
       PVM_KEY(bbox_contour), PVM_KEY(settle_steps), PVM_KEY(center_tracker_size), PVM_KEY(perturbed_gt),
       // QUIRKs
       PVM_KEY(compat_lateral_index_bug), PVM_KEY(compat_top_duplicate), PVM_KEY(compat_uint8_wrap),
-      PVM_KEY(compat_first_frame_duplicate),
+      PVM_KEY(compat_first_frame_duplicate), PVM_KEY(compat_supervised_reset),
       // reference bookkeeping
       PVM_KEY(dataset), PVM_KEY(steps), PVM_KEY(reverse), PVM_KEY(stereo), PVM_KEY(only_one_channel),
       PVM_KEY(model_type), PVM_KEY(ex_module), PVM_KEY(version_major), PVM_KEY(version_minor), PVM_KEY(new_name),
@@ -443,6 +443,7 @@ ModelSpec preset_defaults(Preset p) {
   s.compat_top_duplicate = true;
   s.compat_uint8_wrap = true;
   s.compat_first_frame_duplicate = true;
+  s.compat_supervised_reset = true;
   return s;
 }
 

@@ -219,6 +219,12 @@ int run_train(const TrainOptions& opt) {
     }
     ++window;
     const int64_t done = net->steps_done();
+    // The reference restarts the labeled stream at every periodic snapshot (QUIRK, §3.4); the frame
+    // count restarts with it, so a resumed run continues from the same place.
+    if (opt.supervised && spec.compat_supervised_reset && done % opt.snapshot_every == 0) {
+      frames.skip_to(0);
+      delivered = 0;
+    }
     if (done % opt.log_every == 0 || done == last) {
       const auto now = std::chrono::steady_clock::now();
       const double secs = std::chrono::duration<double>(now - t_window).count();

@@ -234,3 +234,34 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
 }
 
 }  // namespace
+
+namespace {
+
+// §3.4 QUIRK: with compat_supervised_reset (the reference preset's default) supervised training restarts
+// the labeled stream after every periodic snapshot; a resumed run continues exactly.
+TEST(TrackingCli, SupervisedStreamRestartsAtSnapshotsWhenAsked) {
+  const std::string seq = make_labeled("reset_seq", 60, 0);
+  const std::string dir = temp_dir("sup_reset");
+  nlohmann::json spec;
+  std::ifstream(source_path("model_zoo/tiny.json")) >> spec;
+  spec["compat_supervised_reset"] = true;
+  std::ofstream(dir + "/reset.json") << spec.dump(2);
+  auto hash = [&](const std::string& snap) {
+    return nlohmann::json::parse(pvm_cmd("info --json " + snap).out).at("state_hash").get<std::string>();
+  };
+  auto delivered = [&](const std::string& snap) {
+    return nlohmann::json::parse(pvm_cmd("info --json " + snap).out)["run"]["frames_delivered"].get<int64_t>();
+  };
+  const std::string common = " --supervised --supervised-rate 0.05 --data " + seq + " --snapshot-every 10 --threads 1";
+  ASSERT_EQ(pvm_cmd("train --model " + dir + "/reset.json --steps 30 --out " + dir + "/a" + common).code, 0);
+  ASSERT_EQ(pvm_cmd("train --model " + source_path("model_zoo/tiny.json") + " --steps 30 --out " + dir + "/c" + common).code, 0);
+  EXPECT_EQ(delivered(dir + "/a/snapshot_0000000010.pvm"), 0);
+  EXPECT_EQ(delivered(dir + "/c/snapshot_0000000010.pvm"), 10);
+  EXPECT_NE(hash(dir + "/a/final.pvm"), hash(dir + "/c/final.pvm"));
+  // Stopped at 20 and resumed: the same network as the straight run.
+  ASSERT_EQ(pvm_cmd("train --model " + dir + "/reset.json --steps 20 --out " + dir + "/b" + common).code, 0);
+  ASSERT_EQ(pvm_cmd("train --resume " + dir + "/b/final.pvm --steps 10 --out " + dir + "/b2" + common).code, 0);
+  EXPECT_EQ(hash(dir + "/b2/final.pvm"), hash(dir + "/a/final.pvm"));
+}
+
+}  // namespace
