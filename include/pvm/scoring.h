@@ -27,7 +27,7 @@ struct SequenceRun {
   std::vector<FrameResult> frames;
   // With keep_heatmaps and a PVM tracker: its combined heatmap (CV_8U, scoring resolution) for
   // frames[k] at heatmaps[k]; an empty Mat (or k past the end) where it did not track.
-  std::vector<cv::Mat> heatmaps;
+  std::vector<cv::Mat> heatmaps{};
 };
 
 enum class Protocol {
