@@ -1,6 +1,7 @@
 // Drawing the paper's panels (serve_panels.h) from a Capture.
 #include <algorithm>
 #include <cmath>
+#include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
 #include "pvm/serve_panels.h"
@@ -168,7 +169,7 @@ cv::Mat render_panels(const Topology& topo, const ModelSpec& spec, const Capture
   put_cell(canvas, 0, 0, cell, title_h, cap.frame.channels() == 1 ? to_u8(cap.frame, 1.0) : cap.frame, "input");
   for (int l = 0; l < nl; ++l)
     put_cell(canvas, 0, l + 1, cell, title_h, to_u8(layer_mosaic(topo, l, cap.hidden)),
-             "L" + std::to_string(l) + " state");
+             fmt::format("L{} state", l));
   cv::Mat heat8;
   if (!cap.combined.empty()) {
     cv::Mat base = cap.frame.channels() == 1 ? to_u8(cap.frame, 1.0) : cap.frame;
@@ -188,7 +189,7 @@ cv::Mat render_panels(const Topology& topo, const ModelSpec& spec, const Capture
   put_cell(canvas, 1, 0, cell, title_h, to_u8(tile_image(topo, spec, cap.prediction)), "predicted input");
   for (int l = 0; l + 1 < nl; ++l)
     put_cell(canvas, 1, l + 1, cell, title_h, to_u8(predicted_layer(topo, l, cap.prediction, nullptr)),
-             "L" + std::to_string(l) + " pred. by L" + std::to_string(l + 1));
+             fmt::format("L{} pred. by L{}", l, l + 1));
   if (!cap.combined.empty()) put_cell(canvas, 1, cols - 1, cell, title_h, heat_color(cap.combined), "combined readout");
 
   // Row 2: |actual − predicted| (the prediction made for the signal the last step saw).
@@ -197,7 +198,7 @@ cv::Mat render_panels(const Topology& topo, const ModelSpec& spec, const Capture
              "|input error|");
     for (int l = 0; l + 1 < nl; ++l)
       put_cell(canvas, 2, l + 1, cell, title_h, to_u8(predicted_layer(topo, l, cap.prev_prediction, &cap.signal)),
-               "L" + std::to_string(l) + " |error|");
+               fmt::format("L{} |error|", l));
   } else {
     put_cell(canvas, 2, 0, cell, title_h, cv::Mat(), "|error|: next step");
   }
@@ -224,7 +225,7 @@ cv::Mat render_panels(const Topology& topo, const ModelSpec& spec, const Capture
   }
   for (int l = 0; l < nl; ++l)
     if (l < static_cast<int>(cap.heatmaps.size()) && !cap.heatmaps[l].empty())
-      put_cell(canvas, 3, l + 1, cell, title_h, heat_color(cap.heatmaps[l]), "L" + std::to_string(l) + " readout");
+      put_cell(canvas, 3, l + 1, cell, title_h, heat_color(cap.heatmaps[l]), fmt::format("L{} readout", l));
   return canvas;
 }
 
