@@ -1,9 +1,19 @@
-// Headless rendering: an OSMesa OpenGL context (the one GL platform library pvm_sim links) and a
+// Headless rendering: an OSMesa OpenGL context (the one GL platform library pvm_sim uses) and a
 // MuJoCo offscreen renderer for colour frames and target segmentation masks.
+//
+// libOSMesa is opened with dlopen when the first context is made, not linked: it pulls in llvmpipe's
+// LLVM, whose load alone adds ~45 MB of resident library pages to every pvm process, including the
+// ones (train, track, bench) that never render (docs/performance.md). It is opened RTLD_GLOBAL so that
+// MuJoCo's GL loader finds OSMesaGetProcAddress in the process.
 #include <GL/osmesa.h>
+#include <dlfcn.h>
 #include <fmt/format.h>
 #include <mujoco/mujoco.h>
 
+#include <cstdlib>
+#include <mutex>
+#include <string>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 
 #include "pvm/sim.h"
@@ -11,8 +21,60 @@
 
 namespace pvm::sim {
 
+namespace {
+
+struct OsMesa {
+  decltype(&OSMesaCreateContextExt) create = nullptr;
+  decltype(&OSMesaDestroyContext) destroy = nullptr;
+  decltype(&OSMesaMakeCurrent) make_current = nullptr;
+  decltype(&OSMesaGetCurrentContext) current = nullptr;
+  std::string error;  // why it could not be loaded; empty when loaded
+};
+
+// The OSMesa entry points, loaded once per process. Never unloaded (GL drivers do not like it).
+const OsMesa& osmesa() {
+  static OsMesa api;
+  static std::once_flag once;
+  std::call_once(once, [] {
+    // PVM_OSMESA_LIBRARY names another build of the library (a newer Mesa, a debug build).
+    const char* chosen = std::getenv("PVM_OSMESA_LIBRARY");
+    std::vector<std::string> names;
+    if (chosen && *chosen) {
+      names = {chosen};
+    } else {
+      names = {"libOSMesa.so.8", "libOSMesa.so"};
+    }
+    void* lib = nullptr;
+    for (const std::string& n : names) {
+      if ((lib = dlopen(n.c_str(), RTLD_NOW | RTLD_GLOBAL))) break;
+    }
+    if (!lib) {
+      const char* e = dlerror();
+      api.error = chosen && *chosen
+                      ? fmt::format("cannot load the OSMesa library named by PVM_OSMESA_LIBRARY ({}) — fix or "
+                                    "unset the variable",
+                                    e ? e : chosen)
+                      : fmt::format("cannot load libOSMesa.so.8 ({}) — install libosmesa6 (scripts/install-deps.sh)",
+                                    e ? e : "not found");
+      return;
+    }
+    api.create = reinterpret_cast<decltype(api.create)>(dlsym(lib, "OSMesaCreateContextExt"));
+    api.destroy = reinterpret_cast<decltype(api.destroy)>(dlsym(lib, "OSMesaDestroyContext"));
+    api.make_current = reinterpret_cast<decltype(api.make_current)>(dlsym(lib, "OSMesaMakeCurrent"));
+    api.current = reinterpret_cast<decltype(api.current)>(dlsym(lib, "OSMesaGetCurrentContext"));
+    if (!api.create || !api.destroy || !api.make_current || !api.current) {
+      api.error = "libOSMesa.so.8 lacks the OSMesa entry points — reinstall libosmesa6 (scripts/install-deps.sh)";
+    }
+  });
+  return api;
+}
+
+}  // namespace
+
 GlContext::GlContext() {
-  ctx_ = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, nullptr);
+  const OsMesa& gl = osmesa();
+  if (!gl.error.empty()) throw SimError(gl.error);
+  ctx_ = gl.create(OSMESA_RGBA, 24, 8, 0, nullptr);
   if (!ctx_) {
     throw SimError(
         "OSMesa could not create an OpenGL context — install libosmesa6 (scripts/install-deps.sh) and "
@@ -24,20 +86,24 @@ GlContext::GlContext() {
 
 GlContext::~GlContext() {
   if (ctx_) {
-    if (OSMesaGetCurrentContext() == static_cast<OSMesaContext>(ctx_)) OSMesaMakeCurrent(nullptr, nullptr, 0, 0, 0);
-    OSMesaDestroyContext(static_cast<OSMesaContext>(ctx_));
+    const OsMesa& gl = osmesa();
+    if (gl.current() == static_cast<OSMesaContext>(ctx_)) gl.make_current(nullptr, nullptr, 0, 0, 0);
+    gl.destroy(static_cast<OSMesaContext>(ctx_));
   }
 }
 
 void GlContext::make_current() {
-  if (!OSMesaMakeCurrent(static_cast<OSMesaContext>(ctx_), buf_.data(), GL_UNSIGNED_BYTE, 16, 16)) {
+  if (!osmesa().make_current(static_cast<OSMesaContext>(ctx_), buf_.data(), GL_UNSIGNED_BYTE, 16, 16)) {
     throw SimError(
         "OSMesa could not make its OpenGL context current — the GL library may be broken; "
         "reinstall libosmesa6");
   }
 }
 
-bool gl_context_current() { return OSMesaGetCurrentContext() != nullptr; }
+bool gl_context_current() {
+  const OsMesa& gl = osmesa();
+  return gl.error.empty() && gl.current() != nullptr;
+}
 
 struct Renderer::Impl {
   mjvScene scn;

@@ -29,6 +29,12 @@ Result pvm_cmd(const std::string& args) {
   return r;
 }
 
+Result pvm_cmd_env(const std::string& env, const std::string& args) {
+  Result r;
+  r.code = run_command("env " + env + " " + std::string(PVM_EXE) + " " + args, r.out);
+  return r;
+}
+
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   std::stringstream ss;
@@ -144,6 +150,31 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("not a `pvm synth` output"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir + "/mine/keep.txt"));
+}
+
+// OSMesa is opened at the first GL context, not linked (docs/performance.md, memory): a library that
+// cannot be opened is a clear error, with no output; commands that never render do not load it.
+TEST(SimCli, UnloadableOsMesaIsAClearErrorAndNonRenderingCommandsNeverLoadIt) {
+  const std::string dir = temp_dir("synth_osmesa");
+  const std::string out = dir + "/never";
+  Result r = pvm_cmd_env("PVM_OSMESA_LIBRARY=" + dir + "/libOSMesa-missing.so",
+                         "synth --scenes 1 --frames 3 --size 32 --out " + out + " --no-progress");
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("PVM_OSMESA_LIBRARY"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("libOSMesa-missing.so"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("Segmentation"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(out + ".tmp"));
+  // A command that needs no rendering runs with the variable set to a missing library...
+  r = pvm_cmd_env("PVM_OSMESA_LIBRARY=" + dir + "/libOSMesa-missing.so",
+                  "info " + source_path("model_zoo/tiny.json"));
+  EXPECT_EQ(r.code, 0) << r.out;
+  // ... and with LD_DEBUG the loader shows no libOSMesa or LLVM being opened.
+  r = pvm_cmd_env("LD_DEBUG=libs", "info " + source_path("model_zoo/tiny.json"));
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("libmujoco"), std::string::npos) << "LD_DEBUG output not seen: " << r.out.substr(0, 400);
+  EXPECT_EQ(r.out.find("libOSMesa"), std::string::npos);
+  EXPECT_EQ(r.out.find("libLLVM"), std::string::npos);
 }
 
 TEST(SimCli, ApproachWithGroundTruthWritesSummaryAndVideo) {
