@@ -61,7 +61,10 @@ struct UnitLayout {
   };
   std::vector<Mat> predictor;  // one per predictor layer transition
   std::vector<Mat> readout;
+  // This unit's weights are params[param_begin, param_end) and its momenta params[momentum_begin,
+  // momentum_end) (the same range for an inference-only network, which has none); see build_layouts.
   size_t param_begin = 0, param_end = 0;
+  size_t momentum_begin = 0, momentum_end = 0;
   // state arena
   size_t ring = 0;        // ring of `ring_slots` activation sets (predictor layers, bias slots included)
   size_t ring_stride = 0; // floats per activation set
@@ -127,8 +130,9 @@ class Network {
 
   // Raw state for snapshots. The layout is a pure function of the spec (and inference_only: then
   // params holds the weights only, and each Mat's m offset equals its w offset); sizes are checked
-  // on import.
+  // on import. params = every weight (weight_count() floats), then every momentum in the same order.
   std::vector<float>& params() { return params_; }
+  size_t weight_count() const { return weight_count_; }
   std::vector<float>& state() { return state_; }
   std::vector<float>& published_hidden() { return pub_hidden_; }
   std::vector<float>& published_readout() { return pub_readout_; }
@@ -182,6 +186,7 @@ class Network {
   Topology topo_;
   uint64_t seed_;
   NetworkOptions options_;
+  size_t weight_count_ = 0;
   int lag_ = 1;  // 2 with predict_two_steps
   std::vector<UnitLayout> layouts_;
   std::vector<float> params_;

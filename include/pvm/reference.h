@@ -4,6 +4,7 @@
 // finite-difference gradient checks.
 #pragma once
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "pvm/spec.h"
@@ -46,10 +47,13 @@ struct Mlp {
 class RefNetwork {
  public:
   explicit RefNetwork(const ModelSpec& spec);
-  // Copies weights (and momenta) from float arrays laid out per unit as the fast network does:
-  // for each unit, for each predictor then readout matrix: W then M, row-major.
-  void load_params(const std::vector<float>& params);
-  std::vector<double> params() const;  // same layout
+  // Where the fast network keeps each matrix: {W offset, M offset} of every unit's predictor
+  // matrices then readout matrices, units in order; each matrix output-major (W[j][i] at j*in + i).
+  using MatrixOffsets = std::vector<std::pair<size_t, size_t>>;
+  // Copies weights and momenta from the fast network's params arena.
+  void load_params(const std::vector<float>& params, const MatrixOffsets& where);
+  // Weights and momenta in the fast network's arena layout (`size` values, `where` as above).
+  std::vector<double> params(const MatrixOffsets& where, size_t size) const;
   // One step. frame: input_size² × channels uint8 HWC. teach: per layer heatmap or nullptr.
   void step(const uint8_t* frame, const std::vector<const float*>* teach = nullptr);
 

@@ -39,26 +39,40 @@ std::vector<float>* tensor_target(Network& net, int i) {
   }
 }
 
-// How each weight matrix is laid out in the params tensor. Files without the key were written before
-// the output-major layout (pvm 0.1 of issue 2) and hold input-major matrices: they are transposed on load.
-constexpr const char* kParamLayout = "output-major";
+// How the params tensor is laid out. Files without the key were written before the output-major
+// layout (pvm 0.1 of issue 2); they and "output-major" files are converted on load.
+//  * "split-output-major" (current, Network::build_layouts): every weight matrix, then every momentum
+//    buffer in the same order; per unit the matrices in the order a learning visit streams them.
+//  * "output-major": per unit, for each predictor matrix then each readout matrix, W then M (out rows
+//    of in floats each).
+//  * "input-major" (absent key): as "output-major" with each matrix stored input by input.
+constexpr const char* kParamLayout = "split-output-major";
+constexpr const char* kOutputMajorParamLayout = "output-major";
 constexpr const char* kLegacyParamLayout = "input-major";
 
-// Input-major (W[i][j] at i*out + j) to output-major (at j*in + i), for every W and momentum matrix.
-void transpose_legacy_params(Network& net) {
+// Copies an older layout's params (weights and momenta of every matrix, `src`) into the network in
+// its own layout, transposing the matrices of input-major files. An inference-only network takes
+// the weights.
+void import_old_params(Network& net, const float* src, bool input_major) {
   std::vector<float>& p = net.params();
-  std::vector<float> tmp;
-  for (const UnitLayout& L : net.layouts()) {
+  size_t s = 0;
+  for (const UnitLayout& L : net.layouts())
     for (const auto* mats : {&L.predictor, &L.readout})
-      for (const UnitLayout::Mat& m : *mats)
-        for (size_t off : {m.w, m.m}) {
-          if (off == m.m && m.m == m.w) continue;  // inference only: no momentum buffer
-          tmp.assign(p.begin() + off, p.begin() + off + m.size());
-          for (int i = 0; i < m.in; ++i)
-            for (int j = 0; j < m.out; ++j)
-              p[off + static_cast<size_t>(j) * m.in + i] = tmp[static_cast<size_t>(i) * m.out + j];
+      for (const UnitLayout::Mat& m : *mats) {
+        const bool has_m = m.m != m.w;
+        for (int part = 0; part < 2; ++part, s += m.size()) {
+          if (part == 1 && !has_m) continue;
+          float* dst = &p[part == 0 ? m.w : m.m];
+          const float* from = src + s;
+          if (!input_major) {
+            std::copy(from, from + m.size(), dst);
+          } else {
+            for (int i = 0; i < m.in; ++i)
+              for (int j = 0; j < m.out; ++j)
+                dst[static_cast<size_t>(j) * m.in + i] = from[static_cast<size_t>(i) * m.out + j];
+          }
         }
-  }
+      }
 }
 
 }  // namespace
@@ -147,6 +161,15 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   } catch (const SpecError& e) {
     throw SnapshotError(std::string(e.what()));
   }
+  // Older params layouts are converted once the tensors are verified (below).
+  const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
+  if (layout != kParamLayout && layout != kOutputMajorParamLayout && layout != kLegacyParamLayout) {
+    throw SnapshotError(path + ": unknown param_layout " + layout.dump() + " (this pvm reads '" + kParamLayout +
+                        "', '" + kOutputMajorParamLayout + "' and '" + kLegacyParamLayout +
+                        "') — the snapshot was written by a newer pvm; upgrade pvm");
+  }
+  const bool old_layout = layout != kParamLayout;
+  std::vector<float> old_params;  // an older layout's params, converted after the checks
   LoadedNetwork out;
   try {
     // The metadata is verified now; the early network was built from exactly it.
@@ -157,6 +180,7 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
       std::vector<float>* dst = tensor_target(net, i);
       if (t.placed) {
         if (t.dtype != DType::kF32) throw bad(std::string("tensor '") + kTensors[i] + "' is not float32");
+        if (i == 0 && old_layout) old_params = *dst;  // converted in place below (older files only)
         continue;  // read straight into the network, size checked when it was placed
       }
       // The file always holds weights and momenta; an inference-only network takes the weights.
@@ -166,15 +190,10 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
                             " values but the model in its metadata needs " + std::to_string(need) +
                             " (wrong model) — the snapshot does not match its own spec; use another snapshot");
       }
-      if (i == 0 && options.inference_only) {
-        const float* src = t.f32();
-        size_t s = 0;
-        for (const UnitLayout& L : net.layouts())
-          for (const auto* mats : {&L.predictor, &L.readout})
-            for (const UnitLayout::Mat& mt : *mats) {
-              std::memcpy(dst->data() + mt.w, src + s, mt.size() * sizeof(float));
-              s += 2 * mt.size();
-            }
+      if (i == 0 && old_layout) {
+        old_params.assign(t.f32(), t.f32() + t.element_count());
+      } else if (i == 0 && options.inference_only) {
+        std::memcpy(dst->data(), t.bytes.data(), dst->size() * sizeof(float));  // the weights come first
       } else {
         std::memcpy(dst->data(), t.bytes.data(), t.bytes.size());
       }
@@ -201,13 +220,7 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   if (m.contains("state_hash") && m["state_hash"].is_string() &&
       m["state_hash"] != hex64(stored_state_hash(c, *out.net, out.net->steps_done())))
     throw bad("the state hash in the metadata does not match the tensors");
-  const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
-  if (layout == kLegacyParamLayout) {
-    transpose_legacy_params(*out.net);
-  } else if (layout != kParamLayout) {
-    throw SnapshotError(path + ": unknown param_layout " + layout.dump() + " (this pvm reads '" + kParamLayout +
-                        "' and '" + kLegacyParamLayout + "') — the snapshot was written by a newer pvm; upgrade pvm");
-  }
+  if (old_layout) import_old_params(*out.net, old_params.data(), layout == kLegacyParamLayout);
   out.meta = m;
   out.run = m.value("run", nlohmann::json::object());
   return out;

@@ -180,28 +180,35 @@ void Network::build_layouts() {
   const int H = topo_.hidden_size;
   const size_t nunits = topo_.units.size();
   layouts_.resize(nunits);
+  // The params arena: every weight matrix of every unit, then (unless inference-only) every momentum
+  // buffer in the same order, so M = W + weight_count. Units follow each other in index order (a
+  // worker's range is contiguous), and a unit's matrices are in the order a learning visit first
+  // streams them: readout last-to-first, predictor last-to-first, W0 last. The weight and momentum
+  // streams of a worker thus run forward through memory without gaps, unit after unit, and the
+  // software prefetch a fixed distance ahead always lands on the next data the step needs.
   size_t p = 0, s = 0, r = 0;
   for (size_t u = 0; u < nunits; ++u) {
     const UnitTopology& ut = topo_.units[u];
     UnitLayout& L = layouts_[u];
     L.param_begin = p;
-    auto add_mats = [&](const std::vector<int>& layers, std::vector<UnitLayout::Mat>& mats) {
+    auto make_mats = [&](const std::vector<int>& layers, std::vector<UnitLayout::Mat>& mats) {
       for (size_t k = 0; k + 1 < layers.size(); ++k) {
         UnitLayout::Mat m;
         m.in = layers[k] + 1;
         m.out = layers[k + 1];
-        m.w = p;
-        p += m.size();
-        m.m = m.w;  // inference only: no momentum buffer
-        if (!options_.inference_only) {
-          m.m = p;
-          p += m.size();
-        }
         mats.push_back(m);
       }
     };
-    add_mats(ut.predictor_layers, L.predictor);
-    add_mats(ut.readout_layers, L.readout);
+    make_mats(ut.predictor_layers, L.predictor);
+    make_mats(ut.readout_layers, L.readout);
+    for (size_t k = L.readout.size(); k-- > 0;) {
+      L.readout[k].w = p;
+      p += L.readout[k].size();
+    }
+    for (size_t k = L.predictor.size(); k-- > 0;) {
+      L.predictor[k].w = p;
+      p += L.predictor[k].size();
+    }
     L.param_end = p;
     L.state_begin = s;
     L.ring = s;
@@ -231,7 +238,6 @@ void Network::build_layouts() {
     L.state_end = s;
     L.readout_pub = r;
     r += static_cast<size_t>(ut.readout_side) * ut.readout_side;
-    L.cost = static_cast<double>(L.param_end - L.param_begin) + 4.0 * static_cast<double>(L.ring_stride);
     const int H = topo_.hidden_size;
     L.lateral_rows_begin = ut.features_per_block * ut.signal_size;
     int lat = 0;
@@ -239,6 +245,16 @@ void Network::build_layouts() {
     L.lateral_rows_end = L.lateral_rows_begin + lat * H;
     L.other_rows_end = L.lateral_rows_begin + static_cast<int>(ut.context.size()) * H;
   }
+  weight_count_ = p;
+  for (UnitLayout& L : layouts_) {
+    for (auto* mats : {&L.predictor, &L.readout})
+      for (UnitLayout::Mat& m : *mats) m.m = options_.inference_only ? m.w : m.w + weight_count_;
+    L.momentum_begin = options_.inference_only ? L.param_begin : L.param_begin + weight_count_;
+    L.momentum_end = options_.inference_only ? L.param_end : L.param_end + weight_count_;
+    L.cost = 4.0 * static_cast<double>(L.ring_stride) +
+             static_cast<double>(L.param_end - L.param_begin) * (options_.inference_only ? 1.0 : 2.0);
+  }
+  if (!options_.inference_only) p *= 2;
   params_.assign(p, 0.0f);
   state_.assign(s, 0.0f);
   readout_pub_total_ = r;

@@ -522,7 +522,8 @@ Reply Controller::cmd_nanscheck() {
   const auto& lay = net.layouts();
   auto find_unit = [&](size_t i, bool params) -> int {
     for (size_t u = 0; u < lay.size(); ++u)
-      if (params ? (i >= lay[u].param_begin && i < lay[u].param_end)
+      if (params ? (i >= lay[u].param_begin && i < lay[u].param_end) ||
+                       (i >= lay[u].momentum_begin && i < lay[u].momentum_end)
                  : (i >= lay[u].state_begin && i < lay[u].state_end))
         return static_cast<int>(u);
     return -1;

@@ -57,25 +57,29 @@ inline void chunks(int b, int e, F&& f) {
   if (i0 < e) f.template operator()<false>(i0, lane_mask(0, e - i0));
 }
 
-// Software prefetch distance of the forward pass (floats ahead in each row stream).
-constexpr int kReadAhead = 1024;
-
 // Four rows at a time: four independent accumulation chains (and reductions) in flight. Each row's
-// own sums are exactly those of the one-row loop.
+// own sums are exactly those of the one-row loop. While a group of four rows is read, the next group
+// (the 4 * in floats that follow it) is prefetched in memory order, a line per row per chunk: one
+// group ahead (about 11 KB for W0). Prefetching 4 KB ahead in each row instead, as the update streams
+// do, mostly fetched rows of the current group again (rows are only 2-4 KB apart): the frozen step of
+// paper_green_ball went from 52 % to 60 % of the read stream with this (one run, docs/performance.md).
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
   int j = 0;
   for (; j + 4 <= W.out; j += 4) {
     const float* w = W.w + static_cast<size_t>(j) * in;
+    const float* next = w + 4 * in;  // past the last group: the data that follows the matrix
     __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
     for (int g = 0; g < seg.n; ++g)
       chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
         const __m512 x = ld<F>(a + i0, k);
-        _mm_prefetch(reinterpret_cast<const char*>(w + i0 + kReadAhead), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + in + i0 + kReadAhead), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + 2 * in + i0 + kReadAhead), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + 3 * in + i0 + kReadAhead), _MM_HINT_T0);
+        // The next group of four rows, in memory order: 4 lines per chunk of this group.
+        const float* p = next + 4 * static_cast<size_t>(i0);
+        _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 16), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 32), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 48), _MM_HINT_T0);
         s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, ld<F>(w + i0, k)));
         s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, ld<F>(w + in + i0, k)));
         s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, ld<F>(w + 2 * in + i0, k)));

@@ -121,17 +121,17 @@ RefNetwork::RefNetwork(const ModelSpec& spec) : spec_(spec), topo_(build_topolog
 
 // The fast network's arena holds each matrix output-major (W[j][i] at j*in + i) while the reference
 // keeps the input-major form of the spec (W[i][j] at i*out + j); the two functions below transpose.
-void RefNetwork::load_params(const std::vector<float>& params) {
-  size_t p = 0;
+void RefNetwork::load_params(const std::vector<float>& params, const MatrixOffsets& where) {
+  size_t q = 0;
   auto take = [&](Mlp& m) {
-    for (size_t k = 0; k < m.W.size(); ++k) {
+    for (size_t k = 0; k < m.W.size(); ++k, ++q) {
       const size_t in = static_cast<size_t>(m.layers[k]) + 1, out = static_cast<size_t>(m.layers[k + 1]);
+      const auto [w, mo] = where.at(q);
       for (size_t i = 0; i < in; ++i)
-        for (size_t j = 0; j < out; ++j) m.W[k][i * out + j] = params[p + j * in + i];
-      p += in * out;
-      for (size_t i = 0; i < in; ++i)
-        for (size_t j = 0; j < out; ++j) m.M[k][i * out + j] = params[p + j * in + i];
-      p += in * out;
+        for (size_t j = 0; j < out; ++j) {
+          m.W[k][i * out + j] = params.at(w + j * in + i);
+          m.M[k][i * out + j] = params.at(mo + j * in + i);
+        }
     }
   };
   for (Unit& U : units_) {
@@ -140,14 +140,18 @@ void RefNetwork::load_params(const std::vector<float>& params) {
   }
 }
 
-std::vector<double> RefNetwork::params() const {
-  std::vector<double> out;
+std::vector<double> RefNetwork::params(const MatrixOffsets& where, size_t size) const {
+  std::vector<double> out(size, 0.0);
+  size_t q = 0;
   auto put = [&](const Mlp& m) {
-    for (size_t k = 0; k < m.W.size(); ++k) {
+    for (size_t k = 0; k < m.W.size(); ++k, ++q) {
       const size_t in = static_cast<size_t>(m.layers[k]) + 1, n = static_cast<size_t>(m.layers[k + 1]);
-      for (const auto* A : {&m.W[k], &m.M[k]})
-        for (size_t j = 0; j < n; ++j)
-          for (size_t i = 0; i < in; ++i) out.push_back((*A)[i * n + j]);
+      const auto [w, mo] = where.at(q);
+      for (size_t j = 0; j < n; ++j)
+        for (size_t i = 0; i < in; ++i) {
+          out.at(w + j * in + i) = m.W[k][i * n + j];
+          out.at(mo + j * in + i) = m.M[k][i * n + j];
+        }
     }
   };
   for (const Unit& U : units_) {

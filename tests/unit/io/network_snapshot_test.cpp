@@ -141,6 +141,56 @@ TEST(NetworkSnapshot, InferenceOnlyLoadRunsTheSameFrozenSteps) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/lite.pvm"));
 }
 
+// Where the layouts before "split-output-major" kept each matrix: per unit, every predictor matrix
+// then every readout matrix, weights then momenta (computed here independently of the network).
+struct OldMat {
+  const UnitLayout::Mat* now;
+  size_t w, m;
+};
+std::vector<OldMat> old_layout_offsets(const Network& net) {
+  std::vector<OldMat> out;
+  size_t p = 0;
+  for (const UnitLayout& L : net.layouts())
+    for (const auto* mats : {&L.predictor, &L.readout})
+      for (const UnitLayout::Mat& m : *mats) {
+        out.push_back({&m, p, p + m.size()});
+        p += 2 * m.size();
+      }
+  EXPECT_EQ(p, net.params().size());
+  return out;
+}
+
+// The current layout: all weights, then all momenta in the same order; matrices of a unit in the
+// order a learning visit streams them (readout last to first, predictor last to first).
+TEST(NetworkSnapshot, ParamsAreWeightsThenMomentaInStreamingOrder) {
+  Network net(tiny(), 1, 1);
+  const size_t half = net.weight_count();
+  ASSERT_EQ(net.params().size(), 2 * half);
+  size_t expect = 0;
+  for (const UnitLayout& L : net.layouts()) {
+    EXPECT_EQ(L.param_begin, expect);
+    for (size_t k = L.readout.size(); k-- > 0;) {
+      EXPECT_EQ(L.readout[k].w, expect);
+      EXPECT_EQ(L.readout[k].m, expect + half);
+      expect += L.readout[k].size();
+    }
+    for (size_t k = L.predictor.size(); k-- > 0;) {
+      EXPECT_EQ(L.predictor[k].w, expect);
+      EXPECT_EQ(L.predictor[k].m, expect + half);
+      expect += L.predictor[k].size();
+    }
+    EXPECT_EQ(L.param_end, expect);
+    EXPECT_EQ(L.momentum_begin, L.param_begin + half);
+    EXPECT_EQ(L.momentum_end, L.param_end + half);
+  }
+  EXPECT_EQ(expect, half);
+  Network lite(tiny(), 1, 1, NetworkOptions{.inference_only = true});
+  EXPECT_EQ(lite.params().size(), half);
+  EXPECT_EQ(lite.weight_count(), half);
+  EXPECT_EQ(lite.layouts()[2].predictor[0].w, net.layouts()[2].predictor[0].w);
+  EXPECT_EQ(lite.layouts()[2].predictor[0].m, lite.layouts()[2].predictor[0].w);
+}
+
 // A snapshot written by format version 1 is committed; every later reader must load it.
 TEST(NetworkSnapshot, CommittedFormatV1FixtureLoads) {
   const std::string path = test::source_path("tests/fixtures/tiny_v1.pvm");
@@ -148,28 +198,84 @@ TEST(NetworkSnapshot, CommittedFormatV1FixtureLoads) {
   LoadedNetwork ln = load_network(path, 1);
   EXPECT_EQ(ln.net->spec().name, "tiny");
   EXPECT_EQ(ln.net->steps_done(), 100);
-  // Written before the output-major layout: the matrices are transposed on load, value for value.
+  // Written before the output-major layout: each matrix is moved and transposed on load, value for value.
   EXPECT_FALSE(ln.meta.contains("param_layout"));
   const SnapshotContents raw = read_snapshot_file(path);
   const float* p = raw.get("params").f32();
   size_t checked = 0;
-  for (const UnitLayout& L : ln.net->layouts())
-    for (const UnitLayout::Mat& m : L.predictor)
-      for (int i = 0; i < m.in; ++i)
-        for (int j = 0; j < m.out; ++j) {
-          ASSERT_EQ(ln.net->params()[m.w + static_cast<size_t>(j) * m.in + i], p[m.w + static_cast<size_t>(i) * m.out + j]);
-          ASSERT_EQ(ln.net->params()[m.m + static_cast<size_t>(j) * m.in + i], p[m.m + static_cast<size_t>(i) * m.out + j]);
-          ++checked;
-        }
-  EXPECT_GT(checked, 1000u);
+  for (const OldMat& o : old_layout_offsets(*ln.net)) {
+    const UnitLayout::Mat& m = *o.now;
+    for (int i = 0; i < m.in; ++i)
+      for (int j = 0; j < m.out; ++j) {
+        ASSERT_EQ(ln.net->params()[m.w + static_cast<size_t>(j) * m.in + i], p[o.w + static_cast<size_t>(i) * m.out + j]);
+        ASSERT_EQ(ln.net->params()[m.m + static_cast<size_t>(j) * m.in + i], p[o.m + static_cast<size_t>(i) * m.out + j]);
+        ++checked;
+      }
+  }
+  EXPECT_EQ(checked, ln.net->weight_count());
   // A re-save records the layout and loads back to the same state.
   const std::string dir = test::temp_dir("fixture_resave");
   save_network(dir + "/again.pvm", *ln.net);
   LoadedNetwork again = load_network(dir + "/again.pvm", 1);
-  EXPECT_EQ(again.meta["param_layout"], "output-major");
+  EXPECT_EQ(again.meta["param_layout"], "split-output-major");
   EXPECT_EQ(again.net->state_hash(), ln.net->state_hash());
   run(*ln.net, 100, 110);  // and it keeps running
   EXPECT_EQ(ln.net->steps_done(), 110);
+}
+
+// Two snapshots of one run written by the pvm of the "output-major" layout (commit 8e209b7) at
+// steps 40 and 50 (tiny, seed 5, this file's run()). Loaded now, step 40 continued to 50 with the
+// current code gives bit for bit the weights, momenta and state that the old code reached, both
+// loaded for training (tensors read straight into the network) and for inference only.
+TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
+  const std::string p40 = test::source_path("tests/fixtures/tiny_output_major_40.pvm");
+  const std::string p50 = test::source_path("tests/fixtures/tiny_output_major_50.pvm");
+  LoadedNetwork a = load_network(p40, 2);
+  LoadedNetwork b = load_network(p50, 1);
+  EXPECT_EQ(a.meta["param_layout"], "output-major");
+  ASSERT_EQ(a.net->steps_done(), 40);
+  ASSERT_EQ(b.net->steps_done(), 50);
+  // Value for value: every matrix of the file is where the network keeps it now.
+  const SnapshotContents raw = read_snapshot_file(p40);
+  const float* p = raw.get("params").f32();
+  for (const OldMat& o : old_layout_offsets(*a.net)) {
+    ASSERT_TRUE(std::equal(p + o.w, p + o.w + o.now->size(), a.net->params().begin() + o.now->w));
+    ASSERT_TRUE(std::equal(p + o.m, p + o.m + o.now->size(), a.net->params().begin() + o.now->m));
+  }
+  EXPECT_NE(a.net->params(), std::vector<float>(p, p + a.net->params().size()));  // the layout did change
+  run(*a.net, 40, 50);
+  EXPECT_EQ(a.net->params(), b.net->params());
+  EXPECT_EQ(a.net->state(), b.net->state());
+  EXPECT_EQ(a.net->published_hidden(), b.net->published_hidden());
+  EXPECT_EQ(a.net->state_hash(), b.net->state_hash());
+  // Inference only: the weights, converted the same way.
+  LoadedNetwork lite = load_network(p50, 1, NetworkOptions{.inference_only = true});
+  ASSERT_EQ(lite.net->params().size(), b.net->weight_count());
+  EXPECT_TRUE(std::equal(lite.net->params().begin(), lite.net->params().end(), b.net->params().begin()));
+}
+
+// A layout this pvm does not know is refused with the fix.
+TEST(NetworkSnapshot, UnknownParamLayoutIsRefused) {
+  const std::string dir = test::temp_dir("netsnap_layout");
+  Network net(tiny(), 1, 1);
+  run(net, 0, 3);
+  save_network(dir + "/a.pvm", net);
+  SnapshotContents c = read_snapshot_file(dir + "/a.pvm");
+  c.meta["param_layout"] = "diagonal";
+  std::vector<TensorView> views;
+  for (const char* n : {"params", "state", "published_hidden", "published_readout"}) {
+    const Tensor& t = c.get(n);
+    views.push_back({n, DType::kF32, {t.element_count()}, t.f32()});
+  }
+  write_snapshot_file(dir + "/b.pvm", c.meta, views);
+  try {
+    load_network(dir + "/b.pvm", 1);
+    FAIL() << "loaded an unknown layout";
+  } catch (const SnapshotError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("param_layout \"diagonal\""), std::string::npos) << msg;
+    EXPECT_NE(msg.find("upgrade pvm"), std::string::npos) << msg;
+  }
 }
 
 }  // namespace

@@ -75,10 +75,19 @@ double rel_diff(const std::vector<float>& f, const std::vector<double>& d) {
   return std::sqrt(num / std::max(den, 1e-300));
 }
 
+// Where the network keeps each matrix, in the reference's order (units; predictor then readout).
+ref::RefNetwork::MatrixOffsets matrix_offsets(const Network& net) {
+  ref::RefNetwork::MatrixOffsets out;
+  for (const UnitLayout& L : net.layouts())
+    for (const auto* mats : {&L.predictor, &L.readout})
+      for (const UnitLayout::Mat& m : *mats) out.emplace_back(m.w, m.m);
+  return out;
+}
+
 void expect_parity(ModelSpec s, bool teach, int steps = 25) {
   Network net(s, 7, 1);
   ref::RefNetwork r(s);
-  r.load_params(net.params());
+  r.load_params(net.params(), matrix_offsets(net));
   set_rates(net, &r, 0.02, teach ? 0.05 : 0.0, 1.0, 1.0);
   for (int t = 0; t < steps; ++t) {
     auto f = moving_frame(s, t);
@@ -93,7 +102,7 @@ void expect_parity(ModelSpec s, bool teach, int steps = 25) {
           << "step " << t << " layer " << l;
     }
   }
-  const double d = rel_diff(net.params(), r.params());
+  const double d = rel_diff(net.params(), r.params(matrix_offsets(net), net.params().size()));
   EXPECT_LT(d, 1e-5) << "fast vs reference relative difference of all weights and momenta";
   // The weights must actually have moved, or the comparison proves nothing.
   Network fresh(s, 7, 1);

@@ -235,6 +235,12 @@ TEST(ServeControl, NansCheckFindsAPoisonedWeight) {
   Reply bad = r.now("nanscheck");
   EXPECT_NE(bad.text.find("1 NaN/Inf"), std::string::npos) << bad.text;
   EXPECT_NE(bad.text.find("unit 3"), std::string::npos) << bad.text;
+  // A momentum (the second half of the params arena) is found in its unit too.
+  r.net.params()[at] = 0.0f;
+  r.net.params()[r.net.layouts()[4].momentum_begin + 1] = std::numeric_limits<float>::infinity();
+  Reply bad_m = r.now("nanscheck");
+  EXPECT_NE(bad_m.text.find("1 NaN/Inf"), std::string::npos) << bad_m.text;
+  EXPECT_NE(bad_m.text.find("unit 4"), std::string::npos) << bad_m.text;
 }
 
 TEST(ServeControl, SnapshotCommandUsesTheSession) {
