@@ -54,6 +54,9 @@ target_sources(pvm_spec PRIVATE ${CMAKE_BINARY_DIR}/generated/git_version.cpp)
 target_compile_definitions(pvm_spec PUBLIC PVM_VERSION="${PROJECT_VERSION}")
 pvm_area(topology pvm_spec)
 pvm_area(unit pvm_topology)
+# Lets the per-output loops (activations, deltas) vectorise with selects; no result changes (the
+# default floating-point environment never traps). See activation_derivative in unit_math.h.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/unit/unit_math.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 pvm_area(network pvm_unit Threads::Threads PkgConfig::XXHASH)
 pvm_area(io pvm_network ${OpenCV_LIBS} PkgConfig::LIBZIP)
 target_include_directories(pvm_io PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -28,14 +28,19 @@ inline float activate(float s, Activation a) {
 }
 
 // Derivative expressed through the output y, as the reference computes it. For poly the
-// pre-activation is recovered from y; y = 1 (a bias slot) gives 0.
+// pre-activation s = u / (1 - |u|), u = 2y - 1, is recovered from y (the reference's two branches,
+// u / (1 - u) for y >= 0.5 and u / (1 + u) below, give the same bits: 1 + u == 1 - |u| exactly for
+// u < 0); |u| >= 1 (y = 1, a bias slot) gives 0. Branch-free: the loops of delta_from_error and
+// delta_from_target vectorise (unit_math.cpp is built with -fno-trapping-math, which lets the
+// compiler compute both sides of the final select; it changes no result).
 inline float activation_derivative(float y, Activation a) {
   if (a == Activation::kLogistic) return y * (1.0f - y);
-  float u = 2.0f * y - 1.0f;
-  if (u >= 1.0f || u <= -1.0f) return 0.0f;
-  float s = (y >= 0.5f) ? u / (1.0f - u) : u / (1.0f + u);
-  float d = std::fabs(s) + 1.0f;
-  return 1.0f / (2.0f * d * d);
+  const float u = 2.0f * y - 1.0f;
+  const float au = std::fabs(u);
+  const float s = u / (1.0f - au);
+  const float d = std::fabs(s) + 1.0f;
+  const float r = 1.0f / (2.0f * d * d);
+  return au >= 1.0f ? 0.0f : r;
 }
 
 // Inputs [begin, end) that a kernel leaves out: the caller guarantees they contribute nothing (their
@@ -91,6 +96,11 @@ std::vector<std::string> available_kernels();
 
 // Applies the activation to acc[0..n) in place.
 void activate_vector(float* v, int n, Activation act);
+
+// delta[j] = f'(y[j]) * err[j] (activation_derivative), or with `target`: f'(y[j]) * (target[j] - y[j]).
+// The same bits as the scalar expressions, in loops the compiler vectorises.
+void delta_from_error(const float* y, const float* err, float* delta, int n, Activation act);
+void delta_from_target(const float* y, const float* target, float* delta, int n, Activation act);
 
 // True if every one of the n values is finite.
 bool all_finite(const float* v, int n);

@@ -445,14 +445,14 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     const size_t KR = L.readout.size();
     const int nout = ut.readout_layers.back();
     const float* ro = ra + L.readout_act_offset[KR];
-    for (int j = 0; j < nout; ++j) s.rdelta[KR][j] = activation_derivative(ro[j], act) * (teach[j] - ro[j]);
+    delta_from_target(ro, teach, s.rdelta[KR].data(), nout, act);
     const bool need_input_err = spec_.readout_backprop && lr != 0.0f && a_train;
     for (size_t k = KR; k-- > 0;) {
       const float* a = ra + L.readout_act_offset[k];
       const int rows_needed = (k > 0) ? ut.readout_layers[k] : (need_input_err ? H : 0);
       backprop_then_update_matrix(view(L.readout[k]), a, s.rdelta[k + 1].data(), rlr, mu, s.err.data(),
                                   rows_needed);
-      for (int j = 0; j < rows_needed; ++j) s.rdelta[k][j] = activation_derivative(a[j], act) * s.err[j];
+      delta_from_error(a, s.err.data(), s.rdelta[k].data(), rows_needed, act);
     }
     if (need_input_err) {
       for (int j = 0; j < H; ++j) s.readout_hidden_delta[j] = s.rdelta[0][j];
@@ -478,12 +478,12 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     } else {
       for (int i = 0; i < nout; ++i) s.target[i] = sig[i];
     }
-    for (int j = 0; j < nout; ++j) s.delta[K][j] = activation_derivative(y[j], act) * (s.target[j] - y[j]);
+    delta_from_target(y, s.target.data(), s.delta[K].data(), nout, act);
     for (size_t k = K - 1; k >= 1; --k) {
       const float* a = a_train + L.act_offset[k];
       const int rows = ut.predictor_layers[k];
       backprop_then_update_matrix(view(L.predictor[k]), a, s.delta[k + 1].data(), lr, mu, s.err.data(), rows);
-      for (int j = 0; j < rows; ++j) s.delta[k][j] = activation_derivative(a[j], act) * s.err[j];
+      delta_from_error(a, s.err.data(), s.delta[k].data(), rows, act);
       if (static_cast<int>(k) == hi && merged)
         for (int j = 0; j < H; ++j) s.delta[k][j] += s.readout_hidden_delta[j];
     }

@@ -94,6 +94,24 @@ void activate_vector(float* v, int n, Activation act) {
   }
 }
 
+void delta_from_error(const float* __restrict y, const float* __restrict err, float* __restrict delta, int n,
+                      Activation act) {
+  if (act == Activation::kPoly) {
+    for (int j = 0; j < n; ++j) delta[j] = activation_derivative(y[j], Activation::kPoly) * err[j];
+  } else {
+    for (int j = 0; j < n; ++j) delta[j] = activation_derivative(y[j], Activation::kLogistic) * err[j];
+  }
+}
+
+void delta_from_target(const float* __restrict y, const float* __restrict target, float* __restrict delta, int n,
+                       Activation act) {
+  if (act == Activation::kPoly) {
+    for (int j = 0; j < n; ++j) delta[j] = activation_derivative(y[j], Activation::kPoly) * (target[j] - y[j]);
+  } else {
+    for (int j = 0; j < n; ++j) delta[j] = activation_derivative(y[j], Activation::kLogistic) * (target[j] - y[j]);
+  }
+}
+
 bool all_finite(const float* v, int n) {
   for (int j = 0; j < n; ++j) {
     if (!std::isfinite(v[j])) return false;

@@ -2,6 +2,9 @@
 // kernels and on the double reference.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "pvm/reference.h"
@@ -25,6 +28,32 @@ TEST(Activation, PolyDerivativeFromOutput) {
     EXPECT_NEAR(activation_derivative(ys[i], Activation::kPoly), ds[i], 1e-7) << ys[i];
     EXPECT_NEAR(ref::derivative_from_output(ys[i], Activation::kPoly), ds[i], 1e-12) << ys[i];
   }
+}
+
+// The branch-free poly derivative gives the bits of the reference's two-branch form for every float
+// of [0, 1] (every 7th bit pattern, both ends, the bias value 1), outside it, and for NaN.
+TEST(Activation, PolyDerivativeIsTheTwoBranchFormBitForBit) {
+  auto two_branch = [](float y) {
+    float u = 2.0f * y - 1.0f;
+    if (u >= 1.0f || u <= -1.0f) return 0.0f;
+    float s = (y >= 0.5f) ? u / (1.0f - u) : u / (1.0f + u);
+    float d = std::fabs(s) + 1.0f;
+    return 1.0f / (2.0f * d * d);
+  };
+  auto same = [](float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  const uint32_t one = 0x3f800000u;
+  size_t n = 0;
+  for (uint32_t bits = 0; bits <= one; bits += (bits + 7 > one && bits != one) ? one - bits : 7) {
+    float y;
+    std::memcpy(&y, &bits, sizeof y);
+    ASSERT_TRUE(same(activation_derivative(y, Activation::kPoly), two_branch(y))) << y;
+    ++n;
+    if (bits == one) break;
+  }
+  EXPECT_GT(n, 100000000u);
+  for (float y : {-0.0f, 0.5f, 0.49999997f, 0.50000006f, 1.0000001f, 2.0f, -1.0f, -3.0e-8f})
+    EXPECT_TRUE(same(activation_derivative(y, Activation::kPoly), two_branch(y))) << y;
+  EXPECT_TRUE(std::isnan(activation_derivative(std::nanf(""), Activation::kPoly)));
 }
 
 TEST(Activation, LogisticZeroWeightsGiveHalf) {
