@@ -57,6 +57,13 @@ struct Skip {
 
 // acc[j] = sum_i a[i] * W[j][i] (pre-activation; forward_matrix = this + activate_vector).
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip = {});
+// Memory the caller reads next, prefetched a line at a time while a forward pass streams its matrix
+// (cache hint only: results do not depend on it).
+struct PrefetchRange {
+  const float* begin = nullptr;
+  const float* end = nullptr;
+};
+void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
 
 // out[j] = f(sum_i a[i] * W[j][i]) for j < out. `a` has W.in entries (bias included).
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip = {});

@@ -511,7 +511,10 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     } else if (train) {
       update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_train);
     } else {
-      preactivate_matrix(a_new, W0, s.acc.data(), skip_forward);
+      // The unit's other matrices (before W0 in the arena, read right after it) are fetched
+      // during the W0 pass: streamed cold after it, their short rows left memory idle.
+      preactivate_matrix(a_new, W0, s.acc.data(), skip_forward,
+                         PrefetchRange{&params_[L.param_begin], &params_[L.predictor[0].w]});
     }
     const int n1 = ut.predictor_layers[1];
     for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];

@@ -6,7 +6,7 @@ namespace pvm::kernels {
 
 struct KernelSet {
   const char* name;
-  void (*preactivate)(const float* a, const MatrixView& W, float* acc, Skip skip);
+  void (*preactivate)(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
   void (*backprop)(const MatrixView& W, const float* delta, float* err, int need);
   void (*update)(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip);
   void (*update_forward)(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,

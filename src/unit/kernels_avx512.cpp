@@ -63,9 +63,10 @@ inline void chunks(int b, int e, F&& f) {
 // group ahead (about 11 KB for W0). Prefetching 4 KB ahead in each row instead, as the update streams
 // do, mostly fetched rows of the current group again (rows are only 2-4 KB apart): the frozen step of
 // paper_green_ball went from 52 % to 60 % of the read stream with this (one run, docs/performance.md).
-void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
+void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
+  const float* pf = also.begin;  // one line of `also` per chunk of a group
   int j = 0;
   for (; j + 4 <= W.out; j += 4) {
     const float* w = W.w + static_cast<size_t>(j) * in;
@@ -74,6 +75,10 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip) {
     for (int g = 0; g < seg.n; ++g)
       chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
         const __m512 x = ld<F>(a + i0, k);
+        if (pf < also.end) {
+          _mm_prefetch(reinterpret_cast<const char*>(pf), _MM_HINT_T0);
+          pf += 16;
+        }
         // The next group of four rows, in memory order: 4 lines per chunk of this group.
         const float* p = next + 4 * static_cast<size_t>(i0);
         _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0);

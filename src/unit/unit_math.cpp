@@ -55,11 +55,15 @@ std::vector<std::string> available_kernels() {
 }
 
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip) {
-  K().preactivate(a, W, acc, skip);
+  K().preactivate(a, W, acc, skip, {});
+}
+
+void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+  K().preactivate(a, W, acc, skip, also);
 }
 
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip) {
-  K().preactivate(a, W, out, skip);
+  K().preactivate(a, W, out, skip, {});
   activate_vector(out, W.out, act);
 }
 
