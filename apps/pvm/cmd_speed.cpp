@@ -114,7 +114,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     const double params = static_cast<double>(topo.predictor_params() + topo.readout_params());
     jm["model"] = spec.name;
     jm["params"] = params;
-    std::map<int, double> learn_rate, frozen_rate;
+    std::map<int, double> learn_rate, frozen_rate, learn_frac, frozen_frac;
     int64_t full_state = 0, peak_full = 0, base_full = 0, infer_state = 0, peak_infer = 0, base_infer = 0;
     for (int t : o.threads) {
       base_full = current_rss_bytes();
@@ -154,6 +154,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       const double ri = o.no_inference ? 0.0 : I.gb_per_s / bw_i;
       learn_rate[t] = L.steps_per_s;
       frozen_rate[t] = F.steps_per_s;
+      learn_frac[t] = rl;
+      frozen_frac[t] = rf;
       std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>11.1f}{:>7.1f}{:>5.0f}%", spec.name,
                                params * 1e-6, full_state / 1048576.0, t, L.steps_per_s, L.gb_per_s, 100 * rl,
                                F.steps_per_s, F.gb_per_s, 100 * rf);
@@ -178,8 +180,19 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     jm["peak_rss_added_bytes"] = peak_full;
     if (o.threads.size() > 1) {
       const int a = o.threads.front(), b = o.threads.back();
-      std::cout << fmt::format("  {} vs {} threads: learning {:.2f}x, frozen {:.2f}x\n", b, a,
-                               learn_rate[b] / learn_rate[a], frozen_rate[b] / frozen_rate[a]);
+      // What the memory allows: the step rate at the roofline of b threads (its paired stream) over
+      // the measured rate at a threads. A ratio below the target is the memory's when it is near this.
+      const double lr = learn_rate[b] / learn_rate[a], fr = frozen_rate[b] / frozen_rate[a];
+      const double l_allowed = learn_frac[b] > 0 ? lr / learn_frac[b] : 0.0;
+      const double f_allowed = frozen_frac[b] > 0 ? fr / frozen_frac[b] : 0.0;
+      std::cout << fmt::format(
+          "  {} vs {} threads: learning {:.2f}x (the {}-thread stream allowed {:.2f}x), frozen {:.2f}x ({:.2f}x)\n", b, a,
+          lr, b, l_allowed, fr, f_allowed);
+      jm["thread_scaling"] = {{"threads", {a, b}},
+                              {"learning_ratio", lr},
+                              {"learning_ratio_roofline_allows", l_allowed},
+                              {"frozen_ratio", fr},
+                              {"frozen_ratio_roofline_allows", f_allowed}};
     }
     std::cout << fmt::format("  steps/s x params (learning, {} thr): {:.2f} G\n", o.threads.front(),
                              learn_rate[o.threads.front()] * params * 1e-9);

@@ -50,6 +50,14 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   }
   // The network's state: params (weights + momenta) + unit state + published vectors, in bytes.
   EXPECT_GT(m["state_bytes"].get<double>(), params * 8);
+  // Thread scaling, and what the 2-thread stream allowed: ratio / fraction of the 2-thread roofline.
+  const auto& ts = m["thread_scaling"];
+  const double lr = m["runs"][1]["learning_steps_per_s"].get<double>() / m["runs"][0]["learning_steps_per_s"].get<double>();
+  EXPECT_NEAR(ts["learning_ratio"].get<double>(), lr, 1e-9 * lr);
+  EXPECT_NEAR(ts["learning_ratio_roofline_allows"].get<double>(),
+              lr / m["runs"][1]["learning_fraction_of_rmw"].get<double>(), 1e-6 * lr);
+  EXPECT_GT(ts["frozen_ratio_roofline_allows"].get<double>(), 0.0);
+  EXPECT_NE(out.find("2-thread stream allowed"), std::string::npos) << out;
 }
 
 TEST(SpeedCli, BadInputIsAOneLineError) {
