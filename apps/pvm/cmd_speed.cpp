@@ -1,5 +1,6 @@
 // `pvm bench-speed`: steps per second of models against the machine's memory roofline (issue 4,
 // docs/performance.md), for users to measure their own machine and models.
+#include <algorithm>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -183,12 +184,34 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       // What the memory allows: the step rate at the roofline of b threads (its paired stream) over
       // the measured rate at a threads. A ratio below the target is the memory's when it is near this.
       const double lr = learn_rate[b] / learn_rate[a], fr = frozen_rate[b] / frozen_rate[a];
+      // The same ratios from alternating short runs of one network at a and b threads (median of the
+      // ratio of each consecutive pair): the host's drift, which can move the separate runs above by
+      // tens of percent, cancels.
+      auto alternating = [&](bool learning) {
+        Network net(spec, 1, b);
+        set_speed_learning(net, learning);
+        measure_steps(net, 1, 0.1);
+        std::vector<double> ratios;
+        for (int r = 0; r < 2 * o.repeats + 1; ++r) {
+          net.set_threads(a);
+          const double ra = measure_steps(net, 1, 0.25 * o.seconds).steps_per_s;
+          net.set_threads(b);
+          const double rb = measure_steps(net, 1, 0.25 * o.seconds).steps_per_s;
+          if (ra > 0) ratios.push_back(rb / ra);
+        }
+        std::sort(ratios.begin(), ratios.end());
+        return ratios.empty() ? 0.0 : ratios[ratios.size() / 2];
+      };
+      const double l_alt = alternating(true), f_alt = alternating(false);
       const double l_allowed = learn_frac[b] > 0 ? lr / learn_frac[b] : 0.0;
       const double f_allowed = frozen_frac[b] > 0 ? fr / frozen_frac[b] : 0.0;
       std::cout << fmt::format(
-          "  {} vs {} threads: learning {:.2f}x (the {}-thread stream allowed {:.2f}x), frozen {:.2f}x ({:.2f}x)\n", b, a,
-          lr, b, l_allowed, fr, f_allowed);
+          "  {} vs {} threads: learning {:.2f}x (the {}-thread stream allowed {:.2f}x), frozen {:.2f}x ({:.2f}x); "
+          "alternating runs: learning {:.2f}x, frozen {:.2f}x\n",
+          b, a, lr, b, l_allowed, fr, f_allowed, l_alt, f_alt);
       jm["thread_scaling"] = {{"threads", {a, b}},
+                              {"learning_ratio_alternating", l_alt},
+                              {"frozen_ratio_alternating", f_alt},
                               {"learning_ratio", lr},
                               {"learning_ratio_roofline_allows", l_allowed},
                               {"frozen_ratio", fr},

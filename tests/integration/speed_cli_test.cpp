@@ -57,6 +57,13 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   EXPECT_NEAR(ts["learning_ratio_roofline_allows"].get<double>(),
               lr / m["runs"][1]["learning_fraction_of_rmw"].get<double>(), 1e-6 * lr);
   EXPECT_GT(ts["frozen_ratio_roofline_allows"].get<double>(), 0.0);
+  // (tiny's steps are a few microseconds: a second thread costs more than it brings, so only the
+  // range is checked)
+  for (const char* k : {"learning_ratio_alternating", "frozen_ratio_alternating"}) {
+    EXPECT_GT(ts[k].get<double>(), 0.0) << k;
+    EXPECT_LT(ts[k].get<double>(), 2.5) << k;
+  }
+  EXPECT_NE(out.find("alternating runs"), std::string::npos) << out;
   EXPECT_NE(out.find("2-thread stream allowed"), std::string::npos) << out;
 }
 
