@@ -175,10 +175,11 @@ class Network {
   // Pieces of a unit's work.
   void gather_signal(int u, const uint8_t* frame, const float* pub_in, float* sig) const;
   void build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s);
+  // next_unit: the unit this worker visits next (-1: none), whose state is prefetched meanwhile.
   void train_and_forward(int u, const float* sig, const float* teach_patch, float* a_train, float* a_new,
-                         bool fused, Scratch& s);
+                         bool fused, Scratch& s, int next_unit = -1);
   void forward_unit(int u, float* set);
-  void visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s);
+  void visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit);
   void finish_step();
   const float* teach_patch(int u, const std::vector<const float*>* teach, Scratch& s) const;
 

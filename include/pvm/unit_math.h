@@ -57,11 +57,14 @@ struct Skip {
 
 // acc[j] = sum_i a[i] * W[j][i] (pre-activation; forward_matrix = this + activate_vector).
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip = {});
-// Memory the caller reads next, prefetched a line at a time while a forward pass streams its matrix
-// (cache hint only: results do not depend on it).
+// Memory the caller reads next (up to three ranges, in order), prefetched a line at a time while a
+// forward pass streams its matrix (cache hint only: results do not depend on it).
 struct PrefetchRange {
-  const float* begin = nullptr;
-  const float* end = nullptr;
+  struct Span {
+    const float* begin = nullptr;
+    const float* end = nullptr;
+  };
+  Span span[3];
 };
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
 

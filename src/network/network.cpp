@@ -418,7 +418,7 @@ void Network::forward_unit(int u, float* set) {
 }
 
 void Network::train_and_forward(int u, const float* sig, const float* teach, float* a_train, float* a_new,
-                                bool fused, Scratch& s) {
+                                bool fused, Scratch& s, int next_unit) {
   const UnitTopology& ut = topo_.units[u];
   const UnitLayout& L = layouts_[u];
   const Activation act = spec_.activation;
@@ -511,10 +511,18 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     } else if (train) {
       update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_train);
     } else {
-      // The unit's other matrices (before W0 in the arena, read right after it) are fetched
-      // during the W0 pass: streamed cold after it, their short rows left memory idle.
-      preactivate_matrix(a_new, W0, s.acc.data(), skip_forward,
-                         PrefetchRange{&params_[L.param_begin], &params_[L.predictor[0].w]});
+      // Fetched during the W0 pass: the unit's other matrices (before W0 in the arena, read right
+      // after it; streamed cold, their short rows left memory idle), then the state the next unit
+      // of this worker starts with (its input slot, past, integral, prediction).
+      PrefetchRange pf;
+      pf.span[0] = {&params_[L.param_begin], &params_[L.predictor[0].w]};
+      if (next_unit >= 0) {
+        const UnitLayout& N = layouts_[next_unit];
+        const float* in = slot(N, step_ + 1);
+        pf.span[1] = {in, in + N.act_offset[1]};
+        pf.span[2] = {&state_[N.readout_acts], &state_[0] + N.state_end};
+      }
+      preactivate_matrix(a_new, W0, s.acc.data(), skip_forward, pf);
     }
     const int n1 = ut.predictor_layers[1];
     for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];
@@ -580,7 +588,7 @@ static void publish_outputs(const ModelSpec& spec, const Topology& topo, const U
   }
 }
 
-void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s) {
+void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit) {
   const UnitLayout& L = layouts_[u];
   const int H = topo_.hidden_size;
   const size_t nunits = topo_.units.size();
@@ -592,7 +600,7 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
   float* a_new = slot(L, t + 1);
   build_next_input(u, s.sig.data(), pub_in, a_new, s);
   float* a_train = (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
-  train_and_forward(u, s.sig.data(), teach_patch(u, teach, s), a_train, a_new, true, s);
+  train_and_forward(u, s.sig.data(), teach_patch(u, teach, s), a_train, a_new, true, s, next_unit);
   publish_outputs(spec_, topo_, L, u, a_new, params_, state_, pub_out + static_cast<size_t>(u) * H,
                   rpub_out + L.readout_pub, static_cast<float>(learning_.effective_lr(topo_.units[u].layer)),
                   unit_bad_[u], unit_bad_what_[u]);
@@ -706,7 +714,8 @@ void Network::step(const uint8_t* frame, const std::vector<const float*>* teach)
       [](void* p, int w) {
         Ctx& c = *static_cast<Ctx*>(p);
         Scratch& s = *c.net->scratch_[w];
-        for (int u = c.net->ranges_[w].first; u < c.net->ranges_[w].second; ++u) c.net->visit(u, c.frame, c.teach, s);
+        const auto [b, e] = c.net->ranges_[w];
+        for (int u = b; u < e; ++u) c.net->visit(u, c.frame, c.teach, s, u + 1 < e ? u + 1 : -1);
       },
       &ctx);
   ++step_;

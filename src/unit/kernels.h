@@ -24,6 +24,34 @@ extern const KernelSet kPortable;
 const KernelSet* avx512();
 const KernelSet* avx512_full();
 
+// Walks a PrefetchRange a cache line per next(): the kernels call it once per chunk.
+class PrefetchCursor {
+ public:
+  explicit PrefetchCursor(const PrefetchRange& r) : r_(r) { advance(); }
+  void next() {
+    if (p_ >= e_) return;
+    __builtin_prefetch(p_, 0, 3);
+    p_ += 16;
+    if (p_ >= e_) advance();
+  }
+
+ private:
+  void advance() {
+    while (k_ < 3 && r_.span[k_].begin >= r_.span[k_].end) ++k_;
+    if (k_ < 3) {
+      p_ = r_.span[k_].begin;
+      e_ = r_.span[k_].end;
+      ++k_;
+    } else {
+      p_ = e_ = nullptr;
+    }
+  }
+  PrefetchRange r_;
+  int k_ = 0;
+  const float* p_ = nullptr;
+  const float* e_ = nullptr;
+};
+
 // The input segments a row is processed in: [0, in) or [0, skip.begin) and [skip.end, in).
 struct Segments {
   int n = 0;

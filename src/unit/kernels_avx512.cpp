@@ -66,7 +66,7 @@ inline void chunks(int b, int e, F&& f) {
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
-  const float* pf = also.begin;  // one line of `also` per chunk of a group
+  PrefetchCursor pf(also);  // one line of `also` per chunk of a group
   int j = 0;
   for (; j + 4 <= W.out; j += 4) {
     const float* w = W.w + static_cast<size_t>(j) * in;
@@ -75,10 +75,7 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, Pre
     for (int g = 0; g < seg.n; ++g)
       chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
         const __m512 x = ld<F>(a + i0, k);
-        if (pf < also.end) {
-          _mm_prefetch(reinterpret_cast<const char*>(pf), _MM_HINT_T0);
-          pf += 16;
-        }
+        pf.next();
         // The next group of four rows, in memory order: 4 lines per chunk of this group.
         const float* p = next + 4 * static_cast<size_t>(i0);
         _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0);

@@ -42,7 +42,7 @@ inline void prefetch_ahead(const float* w, const float* m) {
 
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
-  const float* pf = also.begin;
+  PrefetchCursor pf(also);
   for (int j = 0; j < W.out; ++j) {
     const float* __restrict w = W.w + static_cast<size_t>(j) * W.in;
     Lanes s;
@@ -50,7 +50,7 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, Pre
       chunks(seg.b[g], seg.e[g], [&](int i0, int lo, int hi) {
         for (int k = lo; k < hi; ++k) s.l[k] += a[i0 + k] * w[i0 + k];
       });
-    for (int q = 0; q < 4 && pf < also.end; ++q, pf += 16) __builtin_prefetch(pf, 0, 3);
+    for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = s.reduce();
   }
 }
