@@ -81,13 +81,13 @@ void update_matrix(const MatrixView& W, const float* a, const float* delta, floa
 // pre-activation acc[j] = sum_i a_new[i] * W_new[j][i] with the freshly updated weights. The same
 // numbers as update_matrix followed by preactivate_matrix, touching W and M once.
 void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta,
-                                float mu, const float* a_new, float* acc, Skip skip = {});
+                                float mu, const float* a_new, float* acc, Skip skip = {}, PrefetchRange also = {});
 
 // Two momentum updates in a row (the reference's intended v1 readout-error backprop applies a second
 // update of W0, §2.8), then the forward pre-activation with the final weights. One pass over W.
 void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1,
                                  const float* delta2, float eta, float mu, const float* a_new, float* acc,
-                                 Skip skip = {});
+                                 Skip skip = {}, PrefetchRange also = {});
 
 // Backprop through W (old weights) then update W: err[i] = sum_j W_old[j][i]*delta[j] for
 // i < inputs_needed, then the momentum update. One pass over W.

@@ -10,9 +10,9 @@ struct KernelSet {
   void (*backprop)(const MatrixView& W, const float* delta, float* err, int need);
   void (*update)(const MatrixView& W, const float* a, const float* delta, float eta, float mu, Skip skip);
   void (*update_forward)(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
-                         const float* a_new, float* acc, Skip skip);
+                         const float* a_new, float* acc, Skip skip, PrefetchRange also);
   void (*update2_forward)(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta,
-                          float mu, const float* a_new, float* acc, Skip skip);
+                          float mu, const float* a_new, float* acc, Skip skip, PrefetchRange also);
   void (*backprop_update)(const MatrixView& W, const float* a, const float* delta, float eta, float mu, float* err,
                           int need);
 };

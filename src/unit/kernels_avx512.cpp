@@ -134,7 +134,8 @@ void update(const MatrixView& W, const float* a, const float* delta, float eta, 
 }
 
 void update_forward(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
-                    const float* a_new, float* acc, Skip skip) {
+                    const float* a_new, float* acc, Skip skip, PrefetchRange also) {
+  PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   const __m512 vmu = _mm512_set1_ps(mu);
   for (int j = 0; j < W.out; ++j) {
@@ -151,12 +152,14 @@ void update_forward(const MatrixView& W, const float* a_train, const float* delt
         st<F>(w + i0, k, nw);
         s = _mm512_add_ps(s, _mm512_mul_ps(ld<F>(a_new + i0, k), nw));
       });
+    for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = reduce16(s);
   }
 }
 
 void update2_forward(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta, float mu,
-                     const float* a_new, float* acc, Skip skip) {
+                     const float* a_new, float* acc, Skip skip, PrefetchRange also) {
+  PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   const __m512 vmu = _mm512_set1_ps(mu);
   for (int j = 0; j < W.out; ++j) {
@@ -175,6 +178,7 @@ void update2_forward(const MatrixView& W, const float* a_train, const float* d1,
         st<F>(w + i0, k, nw);
         s = _mm512_add_ps(s, _mm512_mul_ps(ld<F>(a_new + i0, k), nw));
       });
+    for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = reduce16(s);
   }
 }

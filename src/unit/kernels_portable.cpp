@@ -81,7 +81,8 @@ void update(const MatrixView& W, const float* a, const float* delta, float eta, 
 }
 
 void update_forward(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
-                    const float* a_new, float* acc, Skip skip) {
+                    const float* a_new, float* acc, Skip skip, PrefetchRange also) {
+  PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   for (int j = 0; j < W.out; ++j) {
     float* __restrict w = W.w + static_cast<size_t>(j) * W.in;
@@ -100,12 +101,14 @@ void update_forward(const MatrixView& W, const float* a_train, const float* delt
           s.l[k] += a_new[i] * nw;
         }
       });
+    for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = s.reduce();
   }
 }
 
 void update2_forward(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta, float mu,
-                     const float* a_new, float* acc, Skip skip) {
+                     const float* a_new, float* acc, Skip skip, PrefetchRange also) {
+  PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   for (int j = 0; j < W.out; ++j) {
     float* __restrict w = W.w + static_cast<size_t>(j) * W.in;
@@ -126,6 +129,7 @@ void update2_forward(const MatrixView& W, const float* a_train, const float* d1,
           s.l[k] += a_new[i] * nw;
         }
       });
+    for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = s.reduce();
   }
 }

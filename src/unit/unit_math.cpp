@@ -76,13 +76,14 @@ void update_matrix(const MatrixView& W, const float* a, const float* delta, floa
 }
 
 void update_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
-                                const float* a_new, float* acc, Skip skip) {
-  K().update_forward(W, a_train, delta, eta, mu, a_new, acc, skip);
+                                const float* a_new, float* acc, Skip skip, PrefetchRange also) {
+  K().update_forward(W, a_train, delta, eta, mu, a_new, acc, skip, also);
 }
 
 void update2_then_forward_matrix(const MatrixView& W, const float* a_train, const float* delta1, const float* delta2,
-                                 float eta, float mu, const float* a_new, float* acc, Skip skip) {
-  K().update2_forward(W, a_train, delta1, delta2, eta, mu, a_new, acc, skip);
+                                 float eta, float mu, const float* a_new, float* acc, Skip skip,
+                                 PrefetchRange also) {
+  K().update2_forward(W, a_train, delta1, delta2, eta, mu, a_new, acc, skip, also);
 }
 
 void backprop_then_update_matrix(const MatrixView& W, const float* a, const float* delta, float eta, float mu,
