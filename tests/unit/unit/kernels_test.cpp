@@ -68,7 +68,9 @@ struct Data {
 };
 
 // Runs every kernel on fresh data for each case under implementation `impl`.
-std::vector<Data> run_all(const std::string& impl, bool with_skip) {
+// with_prefetch: the forward kernels also get a PrefetchRange (three spans, an empty one between; a
+// cache hint that must change nothing).
+std::vector<Data> run_all(const std::string& impl, bool with_skip, bool with_prefetch = false) {
   EXPECT_TRUE(set_kernels(impl));
   std::vector<Data> out;
   uint64_t seed = 1;
@@ -78,16 +80,24 @@ std::vector<Data> run_all(const std::string& impl, bool with_skip) {
     for (int kind = 0; kind < 6; ++kind) {
       Data x(c0, seed++);
       const float eta = 0.05f, mu = 0.5f;
+      std::vector<float> other(1000, 1.0f);
+      PrefetchRange pf;
+      if (with_prefetch) {
+        pf.span[0] = {x.m.data(), x.m.data() + x.m.size()};
+        pf.span[1] = {other.data() + 5, other.data() + 5};
+        pf.span[2] = {other.data() + 3, other.data() + other.size()};
+      }
       switch (kind) {
-        case 0: preactivate_matrix(x.an.data(), x.view(c), x.acc.data(), c.skip); break;
+        case 0: preactivate_matrix(x.an.data(), x.view(c), x.acc.data(), c.skip, pf); break;
         case 1: backprop_matrix(x.view(c), x.d.data(), x.err.data(), c.in - 1); break;
         case 2: update_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, c.skip); break;
         case 3:
-          update_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.an.data(), x.acc.data(), c.skip);
+          update_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.an.data(), x.acc.data(), c.skip,
+                                     pf);
           break;
         case 4:
           update2_then_forward_matrix(x.view(c), x.a.data(), x.d.data(), x.d2.data(), eta, mu, x.an.data(),
-                                      x.acc.data(), c.skip);
+                                      x.acc.data(), c.skip, pf);
           break;
         default: backprop_then_update_matrix(x.view(c), x.a.data(), x.d.data(), eta, mu, x.err.data(), c.in / 2);
       }
@@ -129,6 +139,16 @@ TEST_F(KernelSets, SkippedInputsChangeNothing) {
     const auto skipped = run_all(impl, true);
     const auto full = run_all(impl, false);
     for (size_t i = 0; i < full.size(); ++i) EXPECT_TRUE(skipped[i] == full[i]) << impl << " " << i;
+  }
+}
+
+// Prefetch ranges are hints: every kernel gives the same bits with and without them.
+TEST_F(KernelSets, PrefetchRangesChangeNothing) {
+  for (const std::string& impl : available_kernels()) {
+    const auto with = run_all(impl, true, true);
+    const auto without = run_all(impl, true, false);
+    ASSERT_EQ(with.size(), without.size());
+    for (size_t i = 0; i < with.size(); ++i) EXPECT_TRUE(with[i] == without[i]) << impl << " " << i;
   }
 }
 
