@@ -505,34 +505,28 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
   const Skip skip_train = context_skip(!lateral_ever_on_ && !lat_now, !feedback_ever_on_ && !fb_now);
   const Skip skip_forward = context_skip(!lat_now, !fb_now);
   if (fused) {
-    // Learning: fetched during the W0 pass, the state the worker's next unit starts with (its input
-    // slot and training activations, past, integral, prediction); its matrices follow in the stream.
-    PrefetchRange pf_train;
-    if (train && next_unit >= 0) {
+    // Fetched during the W0 pass (cache hints): what the visit reads cold after it. Frozen, the unit's
+    // other matrices (before W0 in the arena, read right after it; their short rows left memory
+    // idle); learning, the next unit's training activations (its matrices follow in the stream).
+    // Both: the state the worker's next unit starts with (input slot, past, integral, prediction).
+    PrefetchRange pf;
+    if (!train) pf.span[0] = {&params_[L.param_begin], &params_[L.predictor[0].w]};
+    if (next_unit >= 0) {
       const UnitLayout& N = layouts_[next_unit];
       const float* in = slot(N, step_ + 1);
-      const float* tr = slot(N, step_ - lag_ + 1);
-      pf_train.span[0] = {in, in + N.act_offset[1]};
-      pf_train.span[1] = {tr, tr + N.ring_stride};
-      pf_train.span[2] = {&state_[N.readout_acts], &state_[0] + N.state_end};
+      if (train) {
+        const float* tr = slot(N, step_ - lag_ + 1);  // train implies step_ - lag_ + 1 >= 0
+        pf.span[0] = {tr, tr + N.ring_stride};
+      }
+      pf.span[1] = {in, in + N.act_offset[1]};
+      pf.span[2] = {&state_[N.readout_acts], &state_[0] + N.state_end};
     }
     if (train && second_update) {
       update2_then_forward_matrix(W0, a_train, s.delta[1].data(), s.readout_hidden_delta.data(), lr, mu, a_new,
-                                  s.acc.data(), skip_train, pf_train);
+                                  s.acc.data(), skip_train, pf);
     } else if (train) {
-      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_train, pf_train);
+      update_then_forward_matrix(W0, a_train, s.delta[1].data(), lr, mu, a_new, s.acc.data(), skip_train, pf);
     } else {
-      // Fetched during the W0 pass: the unit's other matrices (before W0 in the arena, read right
-      // after it; streamed cold, their short rows left memory idle), then the state the next unit
-      // of this worker starts with (its input slot, past, integral, prediction).
-      PrefetchRange pf;
-      pf.span[0] = {&params_[L.param_begin], &params_[L.predictor[0].w]};
-      if (next_unit >= 0) {
-        const UnitLayout& N = layouts_[next_unit];
-        const float* in = slot(N, step_ + 1);
-        pf.span[1] = {in, in + N.act_offset[1]};
-        pf.span[2] = {&state_[N.readout_acts], &state_[0] + N.state_end};
-      }
       preactivate_matrix(a_new, W0, s.acc.data(), skip_forward, pf);
     }
     const int n1 = ut.predictor_layers[1];
