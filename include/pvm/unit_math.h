@@ -57,14 +57,16 @@ struct Skip {
 
 // acc[j] = sum_i a[i] * W[j][i] (pre-activation; forward_matrix = this + activate_vector).
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip = {});
-// Memory the caller reads next (up to three ranges, in order), prefetched a line at a time while a
-// forward pass streams its matrix (cache hint only: results do not depend on it).
+// Memory the caller reads next (up to three ranges, in order), prefetched while a pass streams its
+// matrix, spread evenly over the pass (at least a line per step of the kernel; cache hint only:
+// results do not depend on it).
 struct PrefetchRange {
   struct Span {
     const float* begin = nullptr;
     const float* end = nullptr;
   };
-  Span span[3];
+  static constexpr int kSpans = 3;
+  Span span[kSpans];
 };
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
 

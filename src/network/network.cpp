@@ -417,6 +417,11 @@ void Network::forward_unit(int u, float* set) {
   }
 }
 
+// How much of the next unit's W0 a frozen visit prefetches during its last forward pass: 32 KiB
+// (paper_green_ball frozen, 1 thread: +4-10 % steps/s against none, alternated in one process; 16 or 64
+// KiB no better).
+constexpr size_t kNextW0PrefetchFloats = 8192;
+
 void Network::train_and_forward(int u, const float* sig, const float* teach, float* a_train, float* a_new,
                                 bool fused, Scratch& s, int next_unit) {
   const UnitTopology& ut = topo_.units[u];
@@ -532,8 +537,20 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     const int n1 = ut.predictor_layers[1];
     for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];
     activate_vector(h_new, n1, act);
+    // Frozen, the last forward pass (from cache: its matrix came with W0) would leave memory idle, so it
+    // fetches the start of the next unit's W0 (the W0 pass itself prefetches only one group of rows ahead).
     for (size_t k = 1; k < K; ++k) {
-      forward_matrix(a_new + L.act_offset[k], view(L.predictor[k]), a_new + L.act_offset[k + 1], act);
+      float* out = a_new + L.act_offset[k + 1];
+      if (!train && k + 1 == K && next_unit >= 0) {
+        const UnitLayout::Mat& n0 = layouts_[next_unit].predictor[0];
+        const float* w0 = &params_[n0.w];
+        PrefetchRange ahead;
+        ahead.span[0] = {w0, w0 + std::min(n0.size(), kNextW0PrefetchFloats)};
+        preactivate_matrix(a_new + L.act_offset[k], view(L.predictor[k]), out, Skip{}, ahead);
+        activate_vector(out, L.predictor[k].out, act);
+      } else {
+        forward_matrix(a_new + L.act_offset[k], view(L.predictor[k]), out, act);
+      }
     }
   } else if (train) {
     update_matrix(W0, a_train, s.delta[1].data(), lr, mu);

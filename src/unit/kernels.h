@@ -1,5 +1,7 @@
 // The matrix kernels behind unit_math.h, one table per implementation (internal to pvm_unit).
 #pragma once
+#include <algorithm>
+
 #include "pvm/unit_math.h"
 
 namespace pvm::kernels {
@@ -28,17 +30,27 @@ const KernelSet* avx512_full();
 class PrefetchCursor {
  public:
   explicit PrefetchCursor(const PrefetchRange& r) : r_(r) { advance(); }
+  // Spreads the range over `steps` calls of next(): as many lines per call as that takes (at least one).
+  PrefetchCursor(const PrefetchRange& r, long steps) : r_(r) {
+    long lines = 0;
+    for (const auto& s : r.span)
+      if (s.end > s.begin) lines += (s.end - s.begin + 15) / 16;
+    per_ = steps > 0 ? static_cast<int>(std::max(1L, (lines + steps - 1) / steps)) : 1;
+    advance();
+  }
   void next() {
-    if (p_ >= e_) return;
-    __builtin_prefetch(p_, 0, 3);
-    p_ += 16;
-    if (p_ >= e_) advance();
+    for (int i = 0; i < per_; ++i) {
+      if (p_ >= e_) return;
+      __builtin_prefetch(p_, 0, 3);
+      p_ += 16;
+      if (p_ >= e_) advance();
+    }
   }
 
  private:
   void advance() {
-    while (k_ < 3 && r_.span[k_].begin >= r_.span[k_].end) ++k_;
-    if (k_ < 3) {
+    while (k_ < PrefetchRange::kSpans && r_.span[k_].begin >= r_.span[k_].end) ++k_;
+    if (k_ < PrefetchRange::kSpans) {
       p_ = r_.span[k_].begin;
       e_ = r_.span[k_].end;
       ++k_;
@@ -47,6 +59,7 @@ class PrefetchCursor {
     }
   }
   PrefetchRange r_;
+  int per_ = 1;
   int k_ = 0;
   const float* p_ = nullptr;
   const float* e_ = nullptr;
@@ -63,6 +76,12 @@ struct Segments {
     } else {
       b[n] = 0, e[n++] = in;
     }
+  }
+  // 16-float chunks in one row.
+  long chunks() const {
+    long c = 0;
+    for (int g = 0; g < n; ++g) c += (e[g] - b[g] + 15) / 16;
+    return c;
   }
 };
 

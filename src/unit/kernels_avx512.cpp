@@ -66,7 +66,7 @@ inline void chunks(int b, int e, F&& f) {
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
-  PrefetchCursor pf(also);  // one line of `also` per chunk of a group
+  PrefetchCursor pf(also, (W.out / 4) * seg.chunks());  // spread over the chunks of the 4-row groups
   int j = 0;
   for (; j + 4 <= W.out; j += 4) {
     const float* w = W.w + static_cast<size_t>(j) * in;

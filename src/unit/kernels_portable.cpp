@@ -42,7 +42,7 @@ inline void prefetch_ahead(const float* w, const float* m) {
 
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
-  PrefetchCursor pf(also);
+  PrefetchCursor pf(also, 4L * W.out);  // spread over the rows, four calls per row
   for (int j = 0; j < W.out; ++j) {
     const float* __restrict w = W.w + static_cast<size_t>(j) * W.in;
     Lanes s;
