@@ -69,6 +69,8 @@ struct PrefetchRange {
   Span span[kSpans];
 };
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
+// Cache lines (64 bytes) a kernel prefetches per step to cover `r` in `steps` steps (at least 1).
+int prefetch_lines_per_step(const PrefetchRange& r, long steps);
 
 // out[j] = f(sum_i a[i] * W[j][i]) for j < out. `a` has W.in entries (bias included).
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip = {});

@@ -418,7 +418,7 @@ void Network::forward_unit(int u, float* set) {
 }
 
 // How much of the next unit's W0 a frozen visit prefetches during its last forward pass: 32 KiB
-// (paper_green_ball frozen, 1 thread: +4-10 % steps/s against none, alternated in one process; 16 or 64
+// (paper_green_ball frozen, 1 thread: +4-11 % steps/s against none, alternated in one process; 16 or 64
 // KiB no better).
 constexpr size_t kNextW0PrefetchFloats = 8192;
 

@@ -1,7 +1,5 @@
 // The matrix kernels behind unit_math.h, one table per implementation (internal to pvm_unit).
 #pragma once
-#include <algorithm>
-
 #include "pvm/unit_math.h"
 
 namespace pvm::kernels {
@@ -31,13 +29,7 @@ class PrefetchCursor {
  public:
   explicit PrefetchCursor(const PrefetchRange& r) : r_(r) { advance(); }
   // Spreads the range over `steps` calls of next(): as many lines per call as that takes (at least one).
-  PrefetchCursor(const PrefetchRange& r, long steps) : r_(r) {
-    long lines = 0;
-    for (const auto& s : r.span)
-      if (s.end > s.begin) lines += (s.end - s.begin + 15) / 16;
-    per_ = steps > 0 ? static_cast<int>(std::max(1L, (lines + steps - 1) / steps)) : 1;
-    advance();
-  }
+  PrefetchCursor(const PrefetchRange& r, long steps) : r_(r), per_(prefetch_lines_per_step(r, steps)) { advance(); }
   void next() {
     for (int i = 0; i < per_; ++i) {
       if (p_ >= e_) return;

@@ -2,6 +2,7 @@
 // (kernels_avx512.cpp or kernels_portable.cpp), and the elementwise helpers.
 #include "pvm/unit_math.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 
@@ -60,6 +61,13 @@ void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip sk
 
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   K().preactivate(a, W, acc, skip, also);
+}
+
+int prefetch_lines_per_step(const PrefetchRange& r, long steps) {
+  long lines = 0;
+  for (const auto& s : r.span)
+    if (s.end > s.begin) lines += (s.end - s.begin + 15) / 16;
+  return steps > 0 ? static_cast<int>(std::max(1L, (lines + steps - 1) / steps)) : 1;
 }
 
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip) {

@@ -152,6 +152,25 @@ TEST_F(KernelSets, PrefetchRangesChangeNothing) {
   }
 }
 
+// A prefetch range is spread over a kernel's steps: enough lines per step to cover it by the end of
+// the pass (the W1 pass of paper_green_ball: 32 KiB of the next W0 over 27 groups x 4 chunks), at
+// least one; a partial line counts as a line.
+TEST(PrefetchSpread, CoversTheRangeWithinThePass) {
+  std::vector<float> buf(20000);
+  PrefetchRange r;
+  EXPECT_EQ(prefetch_lines_per_step(r, 100), 1);  // nothing to fetch
+  r.span[0] = {buf.data(), buf.data() + 8192};     // 512 lines
+  EXPECT_EQ(prefetch_lines_per_step(r, 108), 5);   // 5 x 108 = 540 >= 512, 4 x 108 < 512
+  EXPECT_EQ(prefetch_lines_per_step(r, 512), 1);
+  EXPECT_EQ(prefetch_lines_per_step(r, 5000), 1);
+  EXPECT_EQ(prefetch_lines_per_step(r, 0), 1);
+  r.span[1] = {buf.data() + 9000, buf.data() + 9001};  // one float: one more line
+  r.span[2] = {buf.data() + 9500, buf.data() + 9400};  // empty (end before begin)
+  EXPECT_EQ(prefetch_lines_per_step(r, 513), 1);
+  EXPECT_EQ(prefetch_lines_per_step(r, 512), 2);
+  EXPECT_EQ(prefetch_lines_per_step(r, 1), 513);
+}
+
 // Against double precision: forward, backprop and the fused update.
 TEST_F(KernelSets, MatchDoublePrecision) {
   for (const std::string& impl : available_kernels()) {
