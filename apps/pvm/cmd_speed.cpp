@@ -33,6 +33,7 @@ struct SpeedOptions {
   std::string json_out;
   std::string kernels;
   bool no_inference = false;
+  bool phases = false;
 };
 
 std::string cpu_model() {
@@ -217,6 +218,33 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
                               {"frozen_ratio", fr},
                               {"frozen_ratio_roofline_allows", f_allowed}};
     }
+    if (o.phases) {
+      // Where a visit's time goes: every phase timed with the clock (about 1 % of a step), one run each.
+      const int t = o.threads.front();
+      Network net(spec, 1, t);
+      std::cout << fmt::format("  phases of a visit ({} thr, % of the visits' time): input / readout+W1 training / "
+                               "W0 pass / after W0 / publish; visits as % of the run's worker time\n", t);
+      for (const bool learning : {true, false}) {
+        set_speed_learning(net, learning);
+        measure_steps(net, 1, 0.1);
+        net.set_phase_timing(true);
+        const StepSpeed r = measure_steps(net, 1, o.seconds);
+        const Network::PhaseSeconds p = net.phase_seconds();
+        net.set_phase_timing(false);
+        // The phases tile each visit; what is left of the workers' time is the pool and the end of the step.
+        const double v = p.visits > 0 ? p.visits : 1.0;
+        const double worker_seconds = r.steps_per_s > 0 ? t * r.steps / r.steps_per_s : 0.0;
+        const double in_visits = worker_seconds > 0 ? p.visits / worker_seconds : 0.0;
+        std::cout << fmt::format("    {:<9}{:>6.1f}{:>6.1f}{:>6.1f}{:>6.1f}{:>6.1f};{:>6.1f}\n",
+                                 learning ? "learning" : "frozen", 100 * p.input / v, 100 * p.train_small / v,
+                                 100 * p.w0 / v, 100 * p.after_w0 / v, 100 * p.publish / v, 100 * in_visits);
+        jm["phases"]["threads"] = t;
+        jm["phases"][learning ? "learning" : "frozen"] = {
+            {"input", p.input / v},       {"readout_w1_training", p.train_small / v}, {"w0_pass", p.w0 / v},
+            {"after_w0", p.after_w0 / v}, {"publish", p.publish / v},                 {"visit_seconds", p.visits},
+            {"visits_of_worker_time", in_visits}};
+      }
+    }
     std::cout << fmt::format("  steps/s x params (learning, {} thr): {:.2f} G\n", o.threads.front(),
                              learn_rate[o.threads.front()] * params * 1e-9);
     if (peak_full > 0) {
@@ -256,6 +284,9 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
   sub->add_option("--repeats", o->repeats, "timed runs per figure; the median is reported (default 3)");
   sub->add_option("--kernels", o->kernels, "kernel implementation: avx512 or portable (default: the best available)");
   sub->add_flag("--no-inference", o->no_inference, "skip the inference-only (no momenta) runs");
+  sub->add_flag("--phases", o->phases,
+                "also time each phase of a unit's visit (input, readout/W1 training, W0 pass, after W0, publish) "
+                "at the first thread count, learning and frozen");
   sub->add_option("--json", o->json_out, "also write the figures as JSON to this file");
   out.push_back({sub, [o] {
                    std::error_code ec;

@@ -115,6 +115,20 @@ class Network {
   // then execute2, unfused kernels). Slow; it exists so that tests can show both orders agree.
   void step_three_phase(const uint8_t* frame, const std::vector<const float*>* teach = nullptr);
 
+  // Where the visits' time goes (a diagnostic: `pvm bench-speed --phases`): wall-clock seconds of
+  // each phase of a unit's visit, summed over units and workers since phase timing was switched on.
+  // Off by default (then nothing is timed); results never depend on it.
+  struct PhaseSeconds {
+    double input = 0;        // the signal, its features and the context into the next input vector
+    double train_small = 0;  // readout and W1 training (the passes before W0)
+    double w0 = 0;           // the W0 pass: fused update and forward, or forward alone
+    double after_w0 = 0;     // activations and the forward passes after W0 (W1)
+    double publish = 0;      // publishing: hidden, prediction, readout forward, checks
+    double visits = 0;       // whole visits (the phases above and the little between them)
+  };
+  void set_phase_timing(bool on);  // switching on (and set_threads) starts from zero
+  PhaseSeconds phase_seconds() const;
+
   int64_t steps_done() const { return step_; }
   LearningState& learning() { return learning_; }
   const LearningState& learning() const { return learning_; }
@@ -206,6 +220,7 @@ class Network {
   std::unique_ptr<Pool> pool_;
   std::vector<std::unique_ptr<Scratch>> scratch_;
   std::vector<std::pair<int, int>> ranges_;  // units [begin, end) per worker
+  bool phase_timing_ = false;
   std::vector<double> prev_lr_;              // three-phase order: rates of the previous step
 };
 

@@ -5,6 +5,7 @@
 #include <xxhash.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
@@ -108,6 +109,9 @@ struct Network::Scratch {
   std::vector<float> sig, old_past, target, err, teach, readout_hidden_delta, acc;
   std::vector<std::vector<float>> delta;   // predictor deltas per layer
   std::vector<std::vector<float>> rdelta;  // readout deltas per layer
+  // Phase timing (set_phase_timing): this worker's sums, and the W0 pass's bounds in the current visit.
+  PhaseSeconds phases;
+  std::chrono::steady_clock::time_point w0_begin, w0_end;
 };
 
 namespace {
@@ -495,6 +499,7 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
   }
 
   // 3. W0: update (if training) and, on the fast path, the forward pre-activation of step t+1.
+  if (phase_timing_) s.w0_begin = std::chrono::steady_clock::now();
   MatrixView W0 = view(L.predictor[0]);
   float* h_new = a_new + L.act_offset[1];
   // Context inputs whose factor has been 0 in every step so far (inputs 0 now and before, momentum +0):
@@ -534,6 +539,7 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
     } else {
       preactivate_matrix(a_new, W0, s.acc.data(), skip_forward, pf);
     }
+    if (phase_timing_) s.w0_end = std::chrono::steady_clock::now();
     const int n1 = ut.predictor_layers[1];
     for (int j = 0; j < n1; ++j) h_new[j] = s.acc[j];
     activate_vector(h_new, n1, act);
@@ -618,14 +624,51 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
   const float* pub_in = &pub_hidden_[static_cast<size_t>(t % 2) * nunits * H];
   float* pub_out = &pub_hidden_[static_cast<size_t>((t + 1) % 2) * nunits * H];
   float* rpub_out = &pub_readout_[static_cast<size_t>((t + 1) % 2) * readout_pub_total_];
+  using Clock = std::chrono::steady_clock;
+  const bool timed = phase_timing_;
+  Clock::time_point t0, t1, t2;
+  if (timed) t0 = Clock::now();
   gather_signal(u, frame, pub_in, s.sig.data());
   float* a_new = slot(L, t + 1);
   build_next_input(u, s.sig.data(), pub_in, a_new, s);
   float* a_train = (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
+  if (timed) t1 = Clock::now();
   train_and_forward(u, s.sig.data(), teach_patch(u, teach, s), a_train, a_new, true, s, next_unit);
+  if (timed) t2 = Clock::now();
   publish_outputs(spec_, topo_, L, u, a_new, params_, state_, pub_out + static_cast<size_t>(u) * H,
                   rpub_out + L.readout_pub, static_cast<float>(learning_.effective_lr(topo_.units[u].layer)),
                   unit_bad_[u], unit_bad_what_[u]);
+  if (timed) {
+    const Clock::time_point t3 = Clock::now();
+    auto sec = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+    PhaseSeconds& p = s.phases;
+    p.input += sec(t0, t1);
+    p.train_small += sec(t1, s.w0_begin);
+    p.w0 += sec(s.w0_begin, s.w0_end);
+    p.after_w0 += sec(s.w0_end, t2);
+    p.publish += sec(t2, t3);
+    p.visits += sec(t0, t3);
+  }
+}
+
+void Network::set_phase_timing(bool on) {
+  phase_timing_ = on;
+  if (on)
+    for (auto& s : scratch_) s->phases = PhaseSeconds{};
+}
+
+Network::PhaseSeconds Network::phase_seconds() const {
+  PhaseSeconds sum;
+  for (const auto& s : scratch_) {
+    const PhaseSeconds& p = s->phases;
+    sum.input += p.input;
+    sum.train_small += p.train_small;
+    sum.w0 += p.w0;
+    sum.after_w0 += p.after_w0;
+    sum.publish += p.publish;
+    sum.visits += p.visits;
+  }
+  return sum;
 }
 
 // ---------------------------------------------------------------------------------------------

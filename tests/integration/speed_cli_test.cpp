@@ -67,6 +67,39 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   EXPECT_NE(out.find("2-thread stream allowed"), std::string::npos) << out;
 }
 
+// --phases: the phases of a visit tile it (their shares sum to 1), each is a share of the visits'
+// time, the W0 pass takes time in both modes and the readout/W1 training only when learning matters.
+TEST(SpeedCli, PhasesOfAVisitTileIt) {
+  const std::string dir = temp_dir("speed_phases");
+  std::string out;
+  ASSERT_EQ(pvm("bench-speed --model " + source_path("model_zoo/tiny.json") +
+                    " --threads 1 --seconds 0.1 --repeats 1 --no-inference --phases --json " + dir + "/p.json",
+                out),
+            0)
+      << out;
+  EXPECT_NE(out.find("phases of a visit"), std::string::npos) << out;
+  std::ifstream f(dir + "/p.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  const auto& ph = j["models"][0]["phases"];
+  EXPECT_EQ(ph["threads"], 1);
+  for (const char* mode : {"learning", "frozen"}) {
+    const auto& p = ph[mode];
+    double sum = 0.0;
+    for (const char* k : {"input", "readout_w1_training", "w0_pass", "after_w0", "publish"}) {
+      const double v = p[k];
+      EXPECT_GE(v, 0.0) << mode << " " << k;
+      EXPECT_LE(v, 1.0) << mode << " " << k;
+      sum += v;
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-6) << mode;
+    EXPECT_GT(p["w0_pass"].get<double>(), 0.0) << mode;
+    EXPECT_GT(p["visit_seconds"].get<double>(), 0.0) << mode;
+    const double in_visits = p["visits_of_worker_time"];
+    EXPECT_GT(in_visits, 0.0) << mode;
+    EXPECT_LE(in_visits, 1.0 + 1e-6) << mode;
+  }
+}
+
 TEST(SpeedCli, BadInputIsAOneLineError) {
   std::string out;
   EXPECT_NE(pvm("bench-speed --model no_such_model_xyz", out), 0);

@@ -259,6 +259,38 @@ TEST(Determinism, SameResultForAnyThreadCount) {
   EXPECT_EQ(hashes[0], hashes[2]);
 }
 
+// Phase timing is a diagnostic: the same bits with it on, nothing timed while off, and with it on the
+// phases add up to the visits' time.
+TEST(Determinism, PhaseTimingChangesNothing) {
+  ModelSpec s = small_spec();
+  uint64_t hashes[2];
+  for (int timed = 0; timed < 2; ++timed) {
+    Network net(s, 11, 2);
+    net.set_phase_timing(timed == 1);
+    std::mt19937 rng(5);
+    for (int t = 0; t < 30; ++t) {
+      set_rates(net, nullptr, t < 20 ? 0.01 : 0.0, 0.0, 1.0, 1.0);  // learning, then frozen
+      auto f = random_frame(s, rng);
+      net.step(f.data());
+    }
+    hashes[timed] = net.state_hash();
+    const Network::PhaseSeconds p = net.phase_seconds();
+    if (timed == 0) {
+      EXPECT_EQ(p.visits, 0.0);
+      EXPECT_EQ(p.w0, 0.0);
+    } else {
+      EXPECT_GT(p.visits, 0.0);
+      EXPECT_GT(p.w0, 0.0);
+      EXPECT_GT(p.input, 0.0);
+      EXPECT_GT(p.train_small, 0.0);
+      EXPECT_NEAR(p.input + p.train_small + p.w0 + p.after_w0 + p.publish, p.visits, 1e-9 + 1e-9 * p.visits);
+      net.set_phase_timing(true);  // starts from zero
+      EXPECT_EQ(net.phase_seconds().visits, 0.0);
+    }
+  }
+  EXPECT_EQ(hashes[0], hashes[1]);
+}
+
 TEST(Determinism, InitialWeightsDependOnSeedNotThreads) {
   ModelSpec s = small_spec();
   Network a(s, 42, 1), b(s, 42, 3), c(s, 43, 1);
