@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <chrono>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -228,12 +229,14 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         set_speed_learning(net, learning);
         measure_steps(net, 1, 0.1);
         net.set_phase_timing(true);
-        const StepSpeed r = measure_steps(net, 1, o.seconds);
+        const auto start = std::chrono::steady_clock::now();
+        measure_steps(net, 1, o.seconds);
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const Network::PhaseSeconds p = net.phase_seconds();
         net.set_phase_timing(false);
         // The phases tile each visit; what is left of the workers' time is the pool and the end of the step.
         const double v = p.visits > 0 ? p.visits : 1.0;
-        const double worker_seconds = r.steps_per_s > 0 ? t * r.steps / r.steps_per_s : 0.0;
+        const double worker_seconds = t * wall;
         const double in_visits = worker_seconds > 0 ? p.visits / worker_seconds : 0.0;
         std::cout << fmt::format("    {:<9}{:>6.1f}{:>6.1f}{:>6.1f}{:>6.1f}{:>6.1f};{:>6.1f}\n",
                                  learning ? "learning" : "frozen", 100 * p.input / v, 100 * p.train_small / v,
