@@ -1,10 +1,10 @@
 // `pvm bench-speed`: steps per second of models against the machine's memory roofline (issue 4,
 // docs/performance.md), for users to measure their own machine and models.
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <map>
 #include <memory>
-#include <chrono>
 #include <fstream>
 #include <iostream>
 #include <sstream>

@@ -124,7 +124,7 @@ class Network {
     double w0 = 0;           // the W0 pass: fused update and forward, or forward alone
     double after_w0 = 0;     // activations and the forward passes after W0 (W1)
     double publish = 0;      // publishing: hidden, prediction, readout forward, checks
-    double visits = 0;       // whole visits (the phases above and the little between them)
+    double visits = 0;       // whole visits (the phases above tile them)
   };
   void set_phase_timing(bool on);  // switching on (and set_threads) starts from zero
   PhaseSeconds phase_seconds() const;
