@@ -68,7 +68,7 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
 }
 
 // --phases: the phases of a visit tile it (their shares sum to 1), each is a share of the visits'
-// time, the W0 pass takes time in both modes and the readout/W1 training only when learning matters.
+// time, the W0 pass takes time in both modes, and the visits fit in the run's worker time.
 TEST(SpeedCli, PhasesOfAVisitTileIt) {
   const std::string dir = temp_dir("speed_phases");
   std::string out;
