@@ -29,8 +29,8 @@ struct SpeedOptions {
   std::vector<std::string> models;
   int hidden = 0;  // override hidden_block_size (0 = the spec's)
   std::vector<int> threads;
-  double seconds = 2.0;
-  int repeats = 3;
+  double seconds = 0.25;
+  int repeats = 12;
   std::string json_out;
   std::string kernels;
   bool no_inference = false;
@@ -89,8 +89,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   J["cpu"] = cpu_model();
   J["cores"] = cores;
   J["kernels"] = kernels_name();
-  std::cout << fmt::format("pvm bench-speed: {}, {} cores, kernels {}; medians of {} x {:.1f} s\n\n", cpu_model(),
-                           cores, kernels_name(), o.repeats, o.seconds);
+  std::cout << fmt::format("pvm bench-speed: {}, {} cores, kernels {}; medians of {} rounds of {:.2f} s\n\n",
+                           cpu_model(), cores, kernels_name(), o.repeats, o.seconds);
   std::cout << fmt::format("{:<28}", "memory bandwidth (GB/s)");
   for (int t : o.threads) std::cout << fmt::format("{:>12}", fmt::format("{} thr", t));
   std::cout << "\n";
@@ -107,7 +107,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   }
   std::cout << "\n  learning step: 16 bytes per parameter (weight and momentum read and written), roofline = "
                "read-modify-write\n  frozen step: 4 bytes per parameter (weights read), roofline = read\n"
-               "  (each 'roof' figure divides by that stream measured just before and after the step run)\n\n";
+               "  ('roof': the median over rounds of a step run's GB/s over the mean of that stream sampled just\n"
+               "  before and just after it)\n\n";
   std::cout << fmt::format("{:<26}{:>9}{:>9}{:>5}{:>11}{:>7}{:>6}{:>11}{:>7}{:>6}{:>11}{:>6}\n", "model", "params",
                            "state", "thr", "learn st/s", "GB/s", "roof", "frozen st/s", "GB/s", "roof", "infer st/s",
                            "roof");
@@ -122,25 +123,21 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     for (int t : o.threads) {
       base_full = current_rss_bytes();
       const bool reset = reset_peak_rss();
-      StepSpeed L, F, I;
-      // Each step figure is paired with the stream it is compared with, measured just before and
-      // just after it (mean of the two), so that the drift of a shared machine cancels in the ratio.
-      auto paired = [&](StreamKind k, auto&& run) {
-        const double b0 = stream_bandwidth(k, t, 3);
-        StepSpeed r = run();
-        const double b1 = stream_bandwidth(k, t, 3);
-        return std::make_pair(r, 0.5 * (b0 + b1));
-      };
-      double bw_l = 0, bw_f = 0, bw_i = 0;
+      PairedSpeed L, F, I;
       {
         Network net(spec, 1, t);
         full_state = state_bytes(net);
         set_speed_learning(net, true);
         measure_steps(net, 1, 0.1);  // every buffer touched; the memory figure is taken before the streams run
         if (reset) peak_full = std::max(peak_full, peak_rss_bytes() - base_full);
-        std::tie(L, bw_l) = paired(StreamKind::kReadModifyWrite, [&] { return measure_steps(net, o.repeats, o.seconds); });
+        // Each figure alternates step runs with samples of the stream it is compared with (measure_paired).
+        {
+          StreamSampler rmw(StreamKind::kReadModifyWrite, t);
+          L = measure_paired(net, rmw, o.repeats, o.seconds);
+        }
         set_speed_learning(net, false);
-        std::tie(F, bw_f) = paired(StreamKind::kRead, [&] { return measure_steps(net, o.repeats, o.seconds); });
+        StreamSampler read(StreamKind::kRead, t);
+        F = measure_paired(net, read, o.repeats, o.seconds);
       }
       if (!o.no_inference) {
         base_infer = current_rss_bytes();
@@ -150,32 +147,37 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         set_speed_learning(net, false);
         measure_steps(net, 1, 0.1);
         if (r2) peak_infer = std::max(peak_infer, peak_rss_bytes() - base_infer);
-        std::tie(I, bw_i) = paired(StreamKind::kRead, [&] { return measure_steps(net, o.repeats, o.seconds); });
+        StreamSampler read(StreamKind::kRead, t);
+        I = measure_paired(net, read, o.repeats, o.seconds);
       }
-      const double rl = L.gb_per_s / bw_l;
-      const double rf = F.gb_per_s / bw_f;
-      const double ri = o.no_inference ? 0.0 : I.gb_per_s / bw_i;
-      learn_rate[t] = L.steps_per_s;
-      frozen_rate[t] = F.steps_per_s;
+      const double rl = L.fraction, rf = F.fraction, ri = o.no_inference ? 0.0 : I.fraction;
+      learn_rate[t] = L.steps.steps_per_s;
+      frozen_rate[t] = F.steps.steps_per_s;
       learn_frac[t] = rl;
       frozen_frac[t] = rf;
       std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>11.1f}{:>7.1f}{:>5.0f}%", spec.name,
-                               params * 1e-6, full_state / 1048576.0, t, L.steps_per_s, L.gb_per_s, 100 * rl,
-                               F.steps_per_s, F.gb_per_s, 100 * rf);
-      if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps_per_s, 100 * ri);
+                               params * 1e-6, full_state / 1048576.0, t, L.steps.steps_per_s, L.steps.gb_per_s, 100 * rl,
+                               F.steps.steps_per_s, F.steps.gb_per_s, 100 * rf);
+      if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps.steps_per_s, 100 * ri);
       std::cout << "\n" << std::flush;
       nlohmann::json row = {{"threads", t},
-                            {"rmw_gb_per_s_paired", bw_l},
-                            {"read_gb_per_s_paired", bw_f},
-                            {"learning_steps_per_s", L.steps_per_s},
-                            {"learning_gb_per_s", L.gb_per_s},
+                            {"rmw_gb_per_s_paired", L.stream_gb_per_s},
+                            {"read_gb_per_s_paired", F.stream_gb_per_s},
+                            {"learning_steps_per_s", L.steps.steps_per_s},
+                            {"learning_gb_per_s", L.steps.gb_per_s},
                             {"learning_fraction_of_rmw", rl},
-                            {"frozen_steps_per_s", F.steps_per_s},
-                            {"frozen_gb_per_s", F.gb_per_s},
-                            {"frozen_fraction_of_read", rf}};
+                            {"learning_rounds_gb_per_s", L.round_gb_per_s},
+                            {"learning_rmw_samples", L.stream_samples},
+                            {"frozen_steps_per_s", F.steps.steps_per_s},
+                            {"frozen_gb_per_s", F.steps.gb_per_s},
+                            {"frozen_fraction_of_read", rf},
+                            {"frozen_rounds_gb_per_s", F.round_gb_per_s},
+                            {"frozen_read_samples", F.stream_samples}};
       if (!o.no_inference) {
-        row["inference_only_steps_per_s"] = I.steps_per_s;
+        row["inference_only_steps_per_s"] = I.steps.steps_per_s;
         row["inference_only_fraction_of_read"] = ri;
+        row["inference_only_rounds_gb_per_s"] = I.round_gb_per_s;
+        row["inference_only_read_samples"] = I.stream_samples;
       }
       jm["runs"].push_back(row);
     }
@@ -194,11 +196,11 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         set_speed_learning(net, learning);
         measure_steps(net, 1, 0.1);
         std::vector<double> ratios;
-        for (int r = 0; r < 2 * o.repeats + 1; ++r) {
+        for (int r = 0; r < o.repeats; ++r) {
           net.set_threads(a);
-          const double ra = measure_steps(net, 1, 0.25 * o.seconds).steps_per_s;
+          const double ra = measure_steps(net, 1, o.seconds).steps_per_s;
           net.set_threads(b);
-          const double rb = measure_steps(net, 1, 0.25 * o.seconds).steps_per_s;
+          const double rb = measure_steps(net, 1, o.seconds).steps_per_s;
           if (ra > 0) ratios.push_back(rb / ra);
         }
         std::sort(ratios.begin(), ratios.end());
@@ -230,7 +232,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         measure_steps(net, 1, 0.1);
         net.set_phase_timing(true);
         const auto start = std::chrono::steady_clock::now();
-        measure_steps(net, 1, o.seconds);
+        measure_steps(net, 1, 4 * o.seconds);
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const Network::PhaseSeconds p = net.phase_seconds();
         net.set_phase_timing(false);
@@ -283,8 +285,10 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
   sub->add_option("--hidden", o->hidden, "override hidden_block_size (e.g. 10: a model about 4x paper_green_ball)");
   sub->add_option("--threads", o->threads, "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
       ->delimiter(',');
-  sub->add_option("--seconds", o->seconds, "seconds per timed run (default 2)");
-  sub->add_option("--repeats", o->repeats, "timed runs per figure; the median is reported (default 3)");
+  sub->add_option("--seconds", o->seconds,
+                  "seconds of each timed run, and of each stream sample between runs (default 0.25)");
+  sub->add_option("--repeats", o->repeats,
+                  "rounds per figure (a timed run between two stream samples); medians are reported (default 12)");
   sub->add_option("--kernels", o->kernels, "kernel implementation: avx512 or portable (default: the best available)");
   sub->add_flag("--no-inference", o->no_inference, "skip the inference-only (no momenta) runs");
   sub->add_flag("--phases", o->phases,

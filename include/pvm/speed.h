@@ -26,6 +26,25 @@ double stream_bandwidth(StreamKind kind, int threads, int repeats = 5, size_t mi
 // (weight and momentum, float32: 16 bytes per parameter), every weight read once when frozen (4).
 double min_bytes_per_step(const Topology& t, bool learning);
 
+// The arrays of a stream (as stream_bandwidth) kept for repeated samples, so that a stream can be
+// measured between step runs, again and again, in the same process.
+class StreamSampler {
+ public:
+  StreamSampler(StreamKind kind, int threads, size_t mib = 128);
+  // GB/s of passes over the arrays for at least `seconds` (at least one pass): each thread runs passes
+  // over its share the whole time; the sum over threads of each one's median pass rate.
+  double sample(double seconds);
+  StreamKind kind() const { return kind_; }
+  int threads() const { return threads_; }
+
+ private:
+  StreamKind kind_;
+  int threads_;
+  size_t n_;
+  std::vector<float> a_, b_, c_;
+  float sink_ = 0;
+};
+
 struct StepSpeed {
   double steps_per_s = 0;  // median over the repeats
   double gb_per_s = 0;     // min_bytes_per_step * steps_per_s / 1e9
@@ -35,6 +54,24 @@ struct StepSpeed {
 // Times whole-network steps of `net` as it is set up (learning state included) on random frames:
 // `repeats` runs of at least `seconds_each` seconds after a few warm-up steps.
 StepSpeed measure_steps(Network& net, int repeats, double seconds_each);
+
+// A step figure against its roofline, measured in rounds that alternate with samples of the stream:
+// stream, then (one untimed step, a timed run, stream) per round. The fraction is the median over the
+// rounds of the step's GB/s over the mean of the stream samples just before and just after it, so that
+// the drift of a shared machine (its bandwidth moves by tens of percent from one minute to the next)
+// cancels in each ratio.
+struct PairedSpeed {
+  StepSpeed steps;                      // median steps/s over the rounds
+  double stream_gb_per_s = 0;           // median of the stream samples
+  double fraction = 0;                  // median of the rounds' ratios (paired_fraction)
+  std::vector<double> round_gb_per_s;   // each round's step GB/s
+  std::vector<double> stream_samples;   // rounds + 1 samples, the first before the first round
+};
+PairedSpeed measure_paired(Network& net, StreamSampler& stream, int rounds, double seconds_each);
+
+// Median over i of step_gb_per_s[i] / ((streams[i] + streams[i + 1]) / 2). Throws std::invalid_argument
+// unless there is one more stream sample than step figures and at least one step figure.
+double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams);
 
 // Puts `net` in the steady state of a long run for speed measurement: every layer learning at a tiny
 // rate, all context on (learning = true), or everything frozen with the context on (false).

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -102,6 +103,52 @@ double stream_bandwidth(StreamKind kind, int threads, int repeats, size_t mib) {
   return median(rates);
 }
 
+StreamSampler::StreamSampler(StreamKind kind, int threads, size_t mib)
+    : kind_(kind),
+      threads_(std::max(1, threads)),
+      n_(mib * (size_t(1) << 20) / sizeof(float)),
+      a_(n_, 1.0f),
+      b_(kind == StreamKind::kRead ? 0 : n_, 2.0f),
+      c_(kind == StreamKind::kTriad ? n_ : 0, 0.5f) {}
+
+double StreamSampler::sample(double seconds) {
+  const double per_element = kind_ == StreamKind::kRead ? 4.0 : kind_ == StreamKind::kTriad ? 12.0 : 16.0;
+  std::vector<double> rate(threads_, 0.0);
+  std::vector<float> sink(threads_, 0.0f);
+  const auto start = Clock::now();
+  auto work = [&](int t) {
+    const size_t lo = n_ * t / threads_, hi = n_ * (t + 1) / threads_;
+    const double bytes = static_cast<double>(hi - lo) * per_element;
+    std::vector<double> rates;
+    do {
+      const auto t0 = Clock::now();
+      sink[t] += stream_pass(kind_, a_.data(), b_.data(), c_.data(), lo, hi);
+      rates.push_back(bytes / std::chrono::duration<double>(Clock::now() - t0).count() * 1e-9);
+    } while (std::chrono::duration<double>(Clock::now() - start).count() < seconds);
+    rate[t] = median(rates);
+  };
+  std::vector<std::thread> ts;
+  for (int t = 1; t < threads_; ++t) ts.emplace_back(work, t);
+  work(0);
+  for (auto& t : ts) t.join();
+  double total = 0;
+  for (int t = 0; t < threads_; ++t) {
+    total += rate[t];
+    sink_ += sink[t];
+  }
+  volatile float keep = sink_;  // the passes' results are used
+  (void)keep;
+  return total;
+}
+
+double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
+  if (step_gb_per_s.empty() || streams.size() != step_gb_per_s.size() + 1)
+    throw std::invalid_argument("paired_fraction: needs one more stream sample than step figures");
+  std::vector<double> r;
+  for (size_t i = 0; i < step_gb_per_s.size(); ++i) r.push_back(step_gb_per_s[i] / (0.5 * (streams[i] + streams[i + 1])));
+  return median(r);
+}
+
 double min_bytes_per_step(const Topology& t, bool learning) {
   const double params = static_cast<double>(t.predictor_params() + t.readout_params());
   return learning ? 16.0 * params : 4.0 * params;
@@ -116,32 +163,64 @@ void set_speed_learning(Network& net, bool learning) {
   L.frozen = !learning;
 }
 
-StepSpeed measure_steps(Network& net, int repeats, double seconds_each) {
-  const ModelSpec& spec = net.spec();
-  const size_t n = static_cast<size_t>(spec.input_size()) * spec.input_size() * spec.input_channels;
-  std::vector<std::vector<uint8_t>> frames(8, std::vector<uint8_t>(n));
-  std::mt19937 rng(3);
-  for (auto& f : frames)
-    for (auto& v : f) v = static_cast<uint8_t>(rng() & 255);
+namespace {
+// Random frames of a network's input size, stepped through in turn.
+struct Frames {
+  explicit Frames(const ModelSpec& spec)
+      : v(8, std::vector<uint8_t>(static_cast<size_t>(spec.input_size()) * spec.input_size() * spec.input_channels)) {
+    std::mt19937 rng(3);
+    for (auto& f : v)
+      for (auto& x : f) x = static_cast<uint8_t>(rng() & 255);
+  }
+  const uint8_t* next() { return v[i++ % v.size()].data(); }
+  std::vector<std::vector<uint8_t>> v;
   size_t i = 0;
-  for (int w = 0; w < 3; ++w) net.step(frames[i++ % 8].data());
+};
+
+// Steps for at least `seconds`; returns steps/s and adds the steps to `count`.
+double timed_run(Network& net, Frames& frames, double seconds, int64_t& count) {
+  const auto t0 = Clock::now();
+  int64_t k = 0;
+  double s = 0;
+  do {
+    net.step(frames.next());
+    ++k;
+    s = std::chrono::duration<double>(Clock::now() - t0).count();
+  } while (s < seconds);
+  count += k;
+  return static_cast<double>(k) / s;
+}
+}  // namespace
+
+StepSpeed measure_steps(Network& net, int repeats, double seconds_each) {
+  Frames frames(net.spec());
+  for (int w = 0; w < 3; ++w) net.step(frames.next());
   StepSpeed out;
   std::vector<double> rates;
-  for (int r = 0; r < std::max(1, repeats); ++r) {
-    const auto t0 = Clock::now();
-    int64_t k = 0;
-    double s = 0;
-    do {
-      net.step(frames[i++ % 8].data());
-      ++k;
-      s = std::chrono::duration<double>(Clock::now() - t0).count();
-    } while (s < seconds_each);
-    rates.push_back(static_cast<double>(k) / s);
-    out.steps += k;
-  }
+  for (int r = 0; r < std::max(1, repeats); ++r) rates.push_back(timed_run(net, frames, seconds_each, out.steps));
   out.steps_per_s = median(rates);
   const bool learning = !net.learning().frozen;
   out.gb_per_s = min_bytes_per_step(net.topology(), learning) * out.steps_per_s * 1e-9;
+  return out;
+}
+
+PairedSpeed measure_paired(Network& net, StreamSampler& stream, int rounds, double seconds_each) {
+  Frames frames(net.spec());
+  for (int w = 0; w < 3; ++w) net.step(frames.next());
+  const double bytes = min_bytes_per_step(net.topology(), !net.learning().frozen);
+  PairedSpeed out;
+  std::vector<double> rates;
+  out.stream_samples.push_back(stream.sample(seconds_each));
+  for (int r = 0; r < std::max(1, rounds); ++r) {
+    net.step(frames.next());  // the stream has just evicted the network from the caches
+    rates.push_back(timed_run(net, frames, seconds_each, out.steps.steps));
+    out.round_gb_per_s.push_back(bytes * rates.back() * 1e-9);
+    out.stream_samples.push_back(stream.sample(seconds_each));
+  }
+  out.steps.steps_per_s = median(rates);
+  out.steps.gb_per_s = bytes * out.steps.steps_per_s * 1e-9;
+  out.stream_gb_per_s = median(out.stream_samples);
+  out.fraction = paired_fraction(out.round_gb_per_s, out.stream_samples);
   return out;
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
@@ -20,7 +21,7 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   const std::string dir = temp_dir("speed_cli");
   std::string out;
   ASSERT_EQ(pvm("bench-speed --model " + source_path("model_zoo/tiny.json") +
-                    " --threads 1,2 --seconds 0.05 --repeats 1 --json " + dir + "/s.json",
+                    " --threads 1,2 --seconds 0.05 --repeats 2 --json " + dir + "/s.json",
                 out),
             0)
       << out;
@@ -46,7 +47,19 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
     EXPECT_NEAR(r["frozen_gb_per_s"].get<double>(), frozen * params * 4e-9, 1e-9 * frozen * params);
     const double rmw = r["rmw_gb_per_s_paired"];
     EXPECT_GT(rmw, 0.1) << t;
-    EXPECT_NEAR(r["learning_fraction_of_rmw"].get<double>(), r["learning_gb_per_s"].get<double>() / rmw, 1e-9);
+    // Each fraction is the median over rounds of the round's GB/s over its two stream samples.
+    for (const auto& [frac, rounds, samples] :
+         {std::tuple{"learning_fraction_of_rmw", "learning_rounds_gb_per_s", "learning_rmw_samples"},
+          std::tuple{"frozen_fraction_of_read", "frozen_rounds_gb_per_s", "frozen_read_samples"},
+          std::tuple{"inference_only_fraction_of_read", "inference_only_rounds_gb_per_s", "inference_only_read_samples"}}) {
+      const auto& g = r[rounds];
+      const auto& b = r[samples];
+      ASSERT_EQ(g.size(), 2u) << rounds;
+      ASSERT_EQ(b.size(), 3u) << samples;
+      const double r0 = g[0].get<double>() / (0.5 * (b[0].get<double>() + b[1].get<double>()));
+      const double r1 = g[1].get<double>() / (0.5 * (b[1].get<double>() + b[2].get<double>()));
+      EXPECT_NEAR(r[frac].get<double>(), 0.5 * (r0 + r1), 1e-9 * r0) << frac;
+    }
   }
   // The network's state: params (weights + momenta) + unit state + published vectors, in bytes.
   EXPECT_GT(m["state_bytes"].get<double>(), params * 8);

@@ -1,0 +1,66 @@
+// The speed measurement's arithmetic: the paired fraction by hand, the stream sampler's figures, and a
+// paired measurement of the tiny model whose figures agree with each other and the byte formula.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "pvm/speed.h"
+#include "test_support.h"
+
+namespace pvm {
+namespace {
+
+TEST(PairedFraction, MedianOfEachRoundAgainstItsTwoStreams) {
+  // Rounds 10, 20, 30 GB/s between stream samples 20, 20, 40, 40: 10/20, 20/30, 30/40.
+  EXPECT_DOUBLE_EQ(paired_fraction({10, 20, 30}, {20, 20, 40, 40}), 20.0 / 30.0);
+  // Even count: mean of the middle two (0.5 and 0.75 of 0.25, 0.5, 0.75, 1.0).
+  EXPECT_DOUBLE_EQ(paired_fraction({5, 10, 15, 20}, {20, 20, 20, 20, 20}), 0.625);
+  // A drifting stream: the same 30 GB/s is 100 % of 30 and 50 % of 60.
+  EXPECT_DOUBLE_EQ(paired_fraction({30}, {20, 40}), 1.0);
+  EXPECT_DOUBLE_EQ(paired_fraction({30}, {60, 60}), 0.5);
+}
+
+TEST(PairedFraction, NeedsOneMoreStreamSampleThanRounds) {
+  EXPECT_THROW(paired_fraction({}, {1}), std::invalid_argument);
+  EXPECT_THROW(paired_fraction({1, 2}, {1, 2}), std::invalid_argument);
+  EXPECT_THROW(paired_fraction({1}, {1, 2, 3}), std::invalid_argument);
+}
+
+TEST(StreamSampler, EveryKindAtOneAndTwoThreads) {
+  for (StreamKind k : {StreamKind::kRead, StreamKind::kTriad, StreamKind::kReadModifyWrite})
+    for (int t : {1, 2}) {
+      StreamSampler s(k, t, 16);
+      EXPECT_EQ(s.kind(), k);
+      EXPECT_EQ(s.threads(), t);
+      const double g = s.sample(0.02);
+      EXPECT_TRUE(std::isfinite(g)) << to_string(k) << " " << t;
+      EXPECT_GT(g, 0.1) << to_string(k) << " " << t;
+      EXPECT_LT(g, 10000.0) << to_string(k) << " " << t;
+    }
+}
+
+TEST(MeasurePaired, TinyModelRoundsAndStreamsAgree) {
+  Network net(load_spec(test::source_path("model_zoo/tiny.json")), 1, 1);
+  for (bool learning : {true, false}) {
+    set_speed_learning(net, learning);
+    StreamSampler stream(learning ? StreamKind::kReadModifyWrite : StreamKind::kRead, 1, 16);
+    const PairedSpeed p = measure_paired(net, stream, 3, 0.02);
+    ASSERT_EQ(p.round_gb_per_s.size(), 3u);
+    ASSERT_EQ(p.stream_samples.size(), 4u);
+    EXPECT_DOUBLE_EQ(p.fraction, paired_fraction(p.round_gb_per_s, p.stream_samples));
+    const double bytes = min_bytes_per_step(net.topology(), learning);
+    EXPECT_EQ(bytes, (learning ? 16.0 : 4.0) * 12230);
+    EXPECT_NEAR(p.steps.gb_per_s, bytes * p.steps.steps_per_s * 1e-9, 1e-12 * p.steps.gb_per_s);
+    EXPECT_GT(p.steps.steps_per_s, 100.0);
+    // Each round ran for at least its 0.02 s, so at least that many steps were counted.
+    EXPECT_GE(p.steps.steps, static_cast<int64_t>(3 * 0.02 * 100));
+    // The median step rate is one of the rounds' (an odd count).
+    bool found = false;
+    for (double g : p.round_gb_per_s) found |= std::fabs(g - p.steps.gb_per_s) <= 1e-12 * g;
+    EXPECT_TRUE(found);
+  }
+}
+
+}  // namespace
+}  // namespace pvm
