@@ -31,8 +31,9 @@ double min_bytes_per_step(const Topology& t, bool learning);
 class StreamSampler {
  public:
   StreamSampler(StreamKind kind, int threads, size_t mib = 128);
-  // GB/s of passes over the arrays for at least `seconds` (at least one pass): each thread runs passes
-  // over its share the whole time; the sum over threads of each one's median pass rate.
+  // GB/s of passes over the arrays for at least `seconds` (at least one pass), the median pass: the
+  // threads stream their shares of a pass in lockstep, as the workers of a step do, so a pass takes as
+  // long as its slowest share.
   double sample(double seconds);
   StreamKind kind() const { return kind_; }
   int threads() const { return threads_; }

@@ -2,6 +2,7 @@
 #include "pvm/speed.h"
 
 #include <algorithm>
+#include <barrier>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -113,32 +114,41 @@ StreamSampler::StreamSampler(StreamKind kind, int threads, size_t mib)
 
 double StreamSampler::sample(double seconds) {
   const double per_element = kind_ == StreamKind::kRead ? 4.0 : kind_ == StreamKind::kTriad ? 12.0 : 16.0;
-  std::vector<double> rate(threads_, 0.0);
+  const double bytes = static_cast<double>(n_) * per_element;
   std::vector<float> sink(threads_, 0.0f);
-  const auto start = Clock::now();
-  auto work = [&](int t) {
-    const size_t lo = n_ * t / threads_, hi = n_ * (t + 1) / threads_;
-    const double bytes = static_cast<double>(hi - lo) * per_element;
-    std::vector<double> rates;
-    do {
-      const auto t0 = Clock::now();
-      sink[t] += stream_pass(kind_, a_.data(), b_.data(), c_.data(), lo, hi);
-      rates.push_back(bytes / std::chrono::duration<double>(Clock::now() - t0).count() * 1e-9);
-    } while (std::chrono::duration<double>(Clock::now() - start).count() < seconds);
-    rate[t] = median(rates);
+  // Passes in lockstep, as a step's workers run: every thread streams its share, and a pass ends when the
+  // last one is done (a barrier before and after each pass; the caller's thread is thread 0).
+  std::barrier sync(threads_);
+  bool stop = false;
+  auto share = [&](int t) {
+    sink[t] += stream_pass(kind_, a_.data(), b_.data(), c_.data(), n_ * t / threads_, n_ * (t + 1) / threads_);
   };
   std::vector<std::thread> ts;
-  for (int t = 1; t < threads_; ++t) ts.emplace_back(work, t);
-  work(0);
+  for (int t = 1; t < threads_; ++t)
+    ts.emplace_back([&, t] {
+      for (;;) {
+        sync.arrive_and_wait();
+        if (stop) return;
+        share(t);
+        sync.arrive_and_wait();
+      }
+    });
+  std::vector<double> rates;
+  const auto start = Clock::now();
+  do {
+    sync.arrive_and_wait();
+    const auto t0 = Clock::now();
+    share(0);
+    sync.arrive_and_wait();
+    rates.push_back(bytes / std::chrono::duration<double>(Clock::now() - t0).count() * 1e-9);
+  } while (std::chrono::duration<double>(Clock::now() - start).count() < seconds);
+  stop = true;
+  sync.arrive_and_wait();
   for (auto& t : ts) t.join();
-  double total = 0;
-  for (int t = 0; t < threads_; ++t) {
-    total += rate[t];
-    sink_ += sink[t];
-  }
+  for (float v : sink) sink_ += v;
   volatile float keep = sink_;  // the passes' results are used
   (void)keep;
-  return total;
+  return median(rates);
 }
 
 double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
