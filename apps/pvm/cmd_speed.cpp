@@ -159,6 +159,13 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
                                params * 1e-6, full_state / 1048576.0, t, L.steps.steps_per_s, L.steps.gb_per_s, 100 * rl,
                                F.steps.steps_per_s, F.steps.gb_per_s, 100 * rf);
       if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps.steps_per_s, 100 * ri);
+      std::cout << "\n";
+      // How much the rounds moved: the lowest and highest round of each fraction.
+      auto spread = [](const PairedSpeed& p) {
+        return fmt::format("{:.0f}-{:.0f} %", 100 * p.fraction_min, 100 * p.fraction_max);
+      };
+      std::cout << fmt::format("{:<26}rounds: learning {}, frozen {}", "", spread(L), spread(F));
+      if (!o.no_inference) std::cout << fmt::format(", inference-only {}", spread(I));
       std::cout << "\n" << std::flush;
       nlohmann::json row = {{"threads", t},
                             {"rmw_gb_per_s_paired", L.stream_gb_per_s},

@@ -65,6 +65,7 @@ struct PairedSpeed {
   StepSpeed steps;                      // median steps/s over the rounds
   double stream_gb_per_s = 0;           // median of the stream samples
   double fraction = 0;                  // median of the rounds' ratios (paired_fraction)
+  double fraction_min = 0, fraction_max = 0;  // the lowest and highest of the rounds' ratios
   std::vector<double> round_gb_per_s;   // each round's step GB/s
   std::vector<double> stream_samples;   // rounds + 1 samples, the first before the first round
 };
@@ -73,6 +74,8 @@ PairedSpeed measure_paired(Network& net, StreamSampler& stream, int rounds, doub
 // Median over i of step_gb_per_s[i] / ((streams[i] + streams[i + 1]) / 2). Throws std::invalid_argument
 // unless there is one more stream sample than step figures and at least one step figure.
 double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams);
+// The rounds' ratios themselves, in round order (same requirements).
+std::vector<double> paired_ratios(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams);
 
 // Puts `net` in the steady state of a long run for speed measurement: every layer learning at a tiny
 // rate, all context on (learning = true), or everything frozen with the context on (false).

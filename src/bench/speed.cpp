@@ -151,12 +151,16 @@ double StreamSampler::sample(double seconds) {
   return median(rates);
 }
 
-double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
+std::vector<double> paired_ratios(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
   if (step_gb_per_s.empty() || streams.size() != step_gb_per_s.size() + 1)
     throw std::invalid_argument("paired_fraction: needs one more stream sample than step figures");
   std::vector<double> r;
   for (size_t i = 0; i < step_gb_per_s.size(); ++i) r.push_back(step_gb_per_s[i] / (0.5 * (streams[i] + streams[i + 1])));
-  return median(r);
+  return r;
+}
+
+double paired_fraction(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
+  return median(paired_ratios(step_gb_per_s, streams));
 }
 
 double min_bytes_per_step(const Topology& t, bool learning) {
@@ -230,7 +234,10 @@ PairedSpeed measure_paired(Network& net, StreamSampler& stream, int rounds, doub
   out.steps.steps_per_s = median(rates);
   out.steps.gb_per_s = bytes * out.steps.steps_per_s * 1e-9;
   out.stream_gb_per_s = median(out.stream_samples);
-  out.fraction = paired_fraction(out.round_gb_per_s, out.stream_samples);
+  const std::vector<double> r = paired_ratios(out.round_gb_per_s, out.stream_samples);
+  out.fraction = median(r);
+  out.fraction_min = *std::min_element(r.begin(), r.end());
+  out.fraction_max = *std::max_element(r.begin(), r.end());
   return out;
 }
 

@@ -78,6 +78,9 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   }
   EXPECT_NE(out.find("alternating runs"), std::string::npos) << out;
   EXPECT_NE(out.find("2-thread stream allowed"), std::string::npos) << out;
+  // Each row is followed by the spread of its rounds.
+  EXPECT_NE(out.find("rounds: learning"), std::string::npos) << out;
+  EXPECT_NE(out.find("inference-only"), std::string::npos) << out;
 }
 
 // --phases: the phases of a visit tile it (their shares sum to 1), each is a share of the visits'

@@ -2,6 +2,7 @@
 // paired measurement of the tiny model whose figures agree with each other and the byte formula.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -19,6 +20,15 @@ TEST(PairedFraction, MedianOfEachRoundAgainstItsTwoStreams) {
   // A drifting stream: the same 30 GB/s is 100 % of 30 and 50 % of 60.
   EXPECT_DOUBLE_EQ(paired_fraction({30}, {20, 40}), 1.0);
   EXPECT_DOUBLE_EQ(paired_fraction({30}, {60, 60}), 0.5);
+}
+
+TEST(PairedFraction, RatiosInRoundOrder) {
+  const std::vector<double> r = paired_ratios({10, 20, 30}, {20, 20, 40, 40});
+  ASSERT_EQ(r.size(), 3u);
+  EXPECT_DOUBLE_EQ(r[0], 0.5);
+  EXPECT_DOUBLE_EQ(r[1], 20.0 / 30.0);
+  EXPECT_DOUBLE_EQ(r[2], 0.75);
+  EXPECT_THROW(paired_ratios({1}, {1}), std::invalid_argument);
 }
 
 TEST(PairedFraction, NeedsOneMoreStreamSampleThanRounds) {
@@ -49,6 +59,11 @@ TEST(MeasurePaired, TinyModelRoundsAndStreamsAgree) {
     ASSERT_EQ(p.round_gb_per_s.size(), 3u);
     ASSERT_EQ(p.stream_samples.size(), 4u);
     EXPECT_DOUBLE_EQ(p.fraction, paired_fraction(p.round_gb_per_s, p.stream_samples));
+    const std::vector<double> r = paired_ratios(p.round_gb_per_s, p.stream_samples);
+    EXPECT_DOUBLE_EQ(p.fraction_min, *std::min_element(r.begin(), r.end()));
+    EXPECT_DOUBLE_EQ(p.fraction_max, *std::max_element(r.begin(), r.end()));
+    EXPECT_LE(p.fraction_min, p.fraction);
+    EXPECT_LE(p.fraction, p.fraction_max);
     const double bytes = min_bytes_per_step(net.topology(), learning);
     EXPECT_EQ(bytes, (learning ? 16.0 : 4.0) * 12230);
     EXPECT_NEAR(p.steps.gb_per_s, bytes * p.steps.steps_per_s * 1e-9, 1e-12 * p.steps.gb_per_s);
