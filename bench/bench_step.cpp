@@ -1,7 +1,8 @@
 // Steps per second of whole-network steps, learning (every layer learning, all context on: the steady
 // state of a long run), frozen (forward passes and features only) and inference-only (frozen, no
 // momenta in memory), at 1 and 2 threads, for the models of the README; the memory streams they are
-// compared with; single kernels. PVM_KERNELS=portable|avx512 picks the kernels. Run: build/bench_step [--benchmark_filter=...]
+// compared with; the fraction of that roofline measured in alternating rounds (BM_Fraction); single
+// kernels. PVM_KERNELS=portable|avx512 picks the kernels. Run: build/bench_step [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -9,6 +10,7 @@
 
 #include "pvm/network.h"
 #include "pvm/spec.h"
+#include "pvm/speed.h"
 #include "pvm/unit_math.h"
 
 namespace {
@@ -23,13 +25,6 @@ pvm::ModelSpec model_spec(int index) {
     spec.name = "paper_green_ball_h100";
   }
   return spec;
-}
-
-// The least memory traffic a step can have: every trainable number (weight and momentum) read and
-// written once when learning (16 bytes per parameter), every weight read once when frozen (4 bytes).
-double min_bytes_per_step(const pvm::Topology& t, bool learning) {
-  const double params = static_cast<double>(t.predictor_params() + t.readout_params());
-  return learning ? 16.0 * params : 4.0 * params;
 }
 
 void BM_Step(benchmark::State& state) {
@@ -54,7 +49,9 @@ void BM_Step(benchmark::State& state) {
   for (auto _ : state) net.step(frames[i++ % 8].data());
   state.SetItemsProcessed(state.iterations());
   state.counters["params"] = static_cast<double>(net.topology().predictor_params() + net.topology().readout_params());
-  const double bytes = min_bytes_per_step(net.topology(), learning);
+  // The least memory traffic a step can have (pvm::min_bytes_per_step): every trainable number read and
+  // written once when learning (16 bytes per parameter), every weight read once when frozen (4 bytes).
+  const double bytes = pvm::min_bytes_per_step(net.topology(), learning);
   state.counters["min_bytes_per_step"] = bytes;
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel(model + (learning ? " learning" : inference_only ? " inference-only" : " frozen") +
@@ -140,6 +137,35 @@ BENCHMARK(BM_Step)
     ->MinTime(3.0)
     ->Repetitions(3)
     ->ReportAggregatesOnly(true);
+
+// The fraction of the roofline, measured as `pvm bench-speed` does (pvm::measure_paired): twelve rounds
+// of a 0.25 s run of steps between two 0.25 s samples of the stream it is compared with
+// (read-modify-write for learning, read otherwise); the median of the rounds' ratios, and their range.
+void BM_Fraction(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(1));
+  const bool learning = state.range(2) == 1;
+  const bool inference_only = state.range(2) == 2;
+  pvm::ModelSpec spec = model_spec(static_cast<int>(state.range(0)));
+  pvm::Network net(spec, 1, threads, pvm::NetworkOptions{.inference_only = inference_only});
+  pvm::set_speed_learning(net, learning);
+  pvm::StreamSampler stream(learning ? pvm::StreamKind::kReadModifyWrite : pvm::StreamKind::kRead, threads);
+  pvm::PairedSpeed p;
+  for (auto _ : state) p = pvm::measure_paired(net, stream, 12, 0.25);
+  state.counters["steps_per_s"] = p.steps.steps_per_s;
+  state.counters["GB_per_s"] = p.steps.gb_per_s;
+  state.counters["stream_GB_per_s"] = p.stream_gb_per_s;
+  state.counters["fraction"] = p.fraction;
+  state.counters["fraction_min"] = p.fraction_min;
+  state.counters["fraction_max"] = p.fraction_max;
+  state.SetLabel(spec.name + (learning ? " learning" : inference_only ? " inference-only" : " frozen") +
+                 " threads=" + std::to_string(threads) + " " + pvm::kernels_name());
+}
+BENCHMARK(BM_Fraction)
+    ->ArgNames({"model", "threads", "learning"})
+    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0, 2}})
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime()
+    ->Iterations(1);
 
 }  // namespace
 
