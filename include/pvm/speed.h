@@ -19,7 +19,8 @@ enum class StreamKind {
 const char* to_string(StreamKind k);
 
 // Sustained bandwidth in GB/s (1e9 bytes/s) of `kind` over arrays of `mib` MiB each (far larger than
-// the caches), split over `threads` threads: the median of `repeats` timed passes after one warm-up.
+// the caches), split over `threads` threads (in lockstep, as StreamSampler): the median of `repeats`
+// timed passes after one warm-up.
 double stream_bandwidth(StreamKind kind, int threads, int repeats = 5, size_t mib = 128);
 
 // The least memory traffic of one step: every trainable number read and written once when learning

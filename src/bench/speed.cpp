@@ -78,32 +78,6 @@ float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo
 
 }  // namespace
 
-double stream_bandwidth(StreamKind kind, int threads, int repeats, size_t mib) {
-  threads = std::max(1, threads);
-  const size_t n = mib * (size_t(1) << 20) / sizeof(float);
-  std::vector<float> a(n, 1.0f), b(kind == StreamKind::kRead ? 0 : n, 2.0f), c(kind == StreamKind::kTriad ? n : 0, 0.5f);
-  const double bytes = static_cast<double>(n) * (kind == StreamKind::kRead ? 4.0 : kind == StreamKind::kTriad ? 12.0 : 16.0);
-  std::vector<float> sink(threads, 0.0f);
-  auto pass = [&] {
-    std::vector<std::thread> ts;
-    for (int t = 1; t < threads; ++t)
-      ts.emplace_back([&, t] { sink[t] += stream_pass(kind, a.data(), b.data(), c.data(), n * t / threads, n * (t + 1) / threads); });
-    sink[0] += stream_pass(kind, a.data(), b.data(), c.data(), 0, n / threads);
-    for (auto& t : ts) t.join();
-  };
-  pass();  // warm-up: pages touched, threads started once
-  std::vector<double> rates;
-  for (int r = 0; r < std::max(1, repeats); ++r) {
-    const auto t0 = Clock::now();
-    pass();
-    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
-    rates.push_back(bytes / s * 1e-9);
-  }
-  volatile float keep = sink[0];
-  (void)keep;
-  return median(rates);
-}
-
 StreamSampler::StreamSampler(StreamKind kind, int threads, size_t mib)
     : kind_(kind),
       threads_(std::max(1, threads)),
@@ -151,9 +125,17 @@ double StreamSampler::sample(double seconds) {
   return median(rates);
 }
 
+double stream_bandwidth(StreamKind kind, int threads, int repeats, size_t mib) {
+  StreamSampler s(kind, threads, mib);
+  s.sample(0);  // warm-up: pages touched once
+  std::vector<double> rates;
+  for (int r = 0; r < std::max(1, repeats); ++r) rates.push_back(s.sample(0));  // one pass each
+  return median(rates);
+}
+
 std::vector<double> paired_ratios(const std::vector<double>& step_gb_per_s, const std::vector<double>& streams) {
   if (step_gb_per_s.empty() || streams.size() != step_gb_per_s.size() + 1)
-    throw std::invalid_argument("paired_fraction: needs one more stream sample than step figures");
+    throw std::invalid_argument("paired ratios: needs one more stream sample than step figures, and at least one");
   std::vector<double> r;
   for (size_t i = 0; i < step_gb_per_s.size(); ++i) r.push_back(step_gb_per_s[i] / (0.5 * (streams[i] + streams[i + 1])));
   return r;

@@ -47,6 +47,9 @@ TEST(StreamSampler, EveryKindAtOneAndTwoThreads) {
       EXPECT_TRUE(std::isfinite(g)) << to_string(k) << " " << t;
       EXPECT_GT(g, 0.1) << to_string(k) << " " << t;
       EXPECT_LT(g, 10000.0) << to_string(k) << " " << t;
+      const double b = stream_bandwidth(k, t, 2, 16);  // the same passes, counted rather than timed
+      EXPECT_TRUE(std::isfinite(b)) << to_string(k) << " " << t;
+      EXPECT_GT(b, 0.1) << to_string(k) << " " << t;
     }
 }
 
