@@ -9,7 +9,6 @@
 #include <iostream>
 #include <sstream>
 #include <thread>
-#include <tuple>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
