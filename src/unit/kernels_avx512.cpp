@@ -11,6 +11,8 @@
 #define PVM_HAVE_AVX512 1
 #endif
 
+#include <cstdint>
+
 #include "unit/kernels.h"
 
 namespace pvm::kernels {
@@ -63,7 +65,7 @@ inline void chunks(int b, int e, F&& f) {
 // group ahead (about 11 KB for W0). Prefetching 4 KB ahead in each row instead, as the update streams
 // do, mostly fetched rows of the current group again (rows are only 2-4 KB apart): the frozen step of
 // paper_green_ball went from 52 % to 60 % of the read stream with this (one run, docs/performance.md).
-void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
   PrefetchCursor pf(also, (W.out / 4) * seg.chunks());  // spread over the chunks of the 4-row groups
@@ -101,6 +103,127 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, Pre
       });
     acc[j] = reduce16(s);
   }
+}
+
+// A row of W read in whole cache lines. Rows start at any float offset, so a 16-float chunk of a row
+// (inputs i0 .. i0 + 15 in lanes 0 .. 15) mostly straddles two 64-byte lines, and on Zen 5 such
+// split loads cost a quarter of a read stream from memory (a sum over 200 MB shifted by one float:
+// 63 % of the aligned one's GB/s). Here each line of the row is loaded once, aligned, and each chunk
+// is assembled from two consecutive lines with one two-source permute: the same chunk, lane for lane,
+// so the sums are bit for bit those of the unaligned kernel. Only lanes inside the row are ever
+// loaded (masked loads at its first and last line), and lanes outside the segment are zeroed, as the
+// unaligned kernel's masked loads do.
+struct AlignedRow {
+  const float* row;   // the row's first weight
+  const float* base;  // the row's start rounded down to a cache line
+  int off;            // the row's start within that line, in floats
+  int in;             // the row's length
+  __m512i idx;        // lane l takes element off + l of the two lines (cur, nxt)
+  __m512 cur;         // the line holding the current chunk's first element
+
+  static __mmask16 lanes(int lo, int hi) {  // lanes [lo, hi) clipped to [0, 16)
+    lo = lo < 0 ? 0 : lo;
+    hi = hi > 16 ? 16 : hi;
+    return hi <= lo ? static_cast<__mmask16>(0) : lane_mask(lo, hi);
+  }
+  // Ready to read chunks from input index i0 (a multiple of 16) on.
+  void start(int n, int i0) {
+    off = static_cast<int>((reinterpret_cast<uintptr_t>(row) >> 2) & 15);
+    base = row - off;
+    in = n;
+    idx = _mm512_add_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+                           _mm512_set1_epi32(off));
+    // Line of element i0: positions off + (i - i0); only those of row elements are loaded.
+    cur = _mm512_maskz_load_ps(lanes(off - i0, off + n - i0), base + i0);
+  }
+  // The chunk of inputs i0 .. i0 + 15 under mask k (zero outside it); advances to the next line.
+  // kFast: the chunk is whole and the next line lies inside the row.
+  template <bool kFast>
+  __m512 chunk(int i0, __mmask16 k) {
+    const float* line = base + i0 + 16;
+    __m512 nxt, v;
+    if constexpr (kFast) {
+      nxt = _mm512_load_ps(line);
+      v = _mm512_permutex2var_ps(cur, idx, nxt);
+    } else {
+      // The next line holds elements i0 + 16 - off .. i0 + 31 - off: only those in the row are loaded.
+      nxt = _mm512_maskz_load_ps(lanes(0, in - (i0 + 16 - off)), line);
+      v = _mm512_maskz_permutex2var_ps(k, cur, idx, nxt);
+    }
+    cur = nxt;
+    return v;
+  }
+};
+
+// The chunks of inputs [b, e) of up to four rows (R of them) read through AlignedRow: the first and
+// last chunks masked, the chunks whose next line lies wholly inside every row (i0 + 32 <= in) plain.
+template <int R, class Step>
+inline void aligned_chunks(AlignedRow* rows, int b, int e, int in, Step&& step) {
+  if (b >= e) return;
+  int i0 = b & ~15;
+  for (int r = 0; r < R; ++r) rows[r].start(in, i0);
+  if (i0 < b || e - i0 < 16) {
+    step.template operator()<false>(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
+    i0 += 16;
+  }
+  for (; i0 + 16 <= e && i0 + 32 <= in; i0 += 16) step.template operator()<true>(i0, static_cast<__mmask16>(0xFFFF));
+  for (; i0 + 16 <= e; i0 += 16) step.template operator()<false>(i0, static_cast<__mmask16>(0xFFFF));
+  if (i0 < e) step.template operator()<false>(i0, lane_mask(0, e - i0));
+}
+
+void preactivate_lines(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+  const Segments seg(W.in, skip);
+  const size_t in = static_cast<size_t>(W.in);
+  PrefetchCursor pf(also, (W.out / 4) * seg.chunks());  // spread over the chunks of the 4-row groups
+  AlignedRow r[4];
+  int j = 0;
+  for (; j + 4 <= W.out; j += 4) {
+    const float* w = W.w + static_cast<size_t>(j) * in;
+    const float* next = w + 4 * in;  // past the last group: the data that follows the matrix
+    for (int q = 0; q < 4; ++q) r[q].row = w + q * in;
+    __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
+    for (int g = 0; g < seg.n; ++g)
+      aligned_chunks<4>(r, seg.b[g], seg.e[g], W.in, [&]<bool kFast>(int c0, __mmask16 k) {
+        const __m512 x = kFast ? _mm512_loadu_ps(a + c0) : _mm512_maskz_loadu_ps(k, a + c0);
+        pf.next();
+        // The next group of four rows, in memory order: 4 lines per chunk of this group.
+        const float* p = next + 4 * static_cast<size_t>(c0);
+        _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 16), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 32), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + 48), _MM_HINT_T0);
+        s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, r[0].chunk<kFast>(c0, k)));
+        s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, r[1].chunk<kFast>(c0, k)));
+        s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, r[2].chunk<kFast>(c0, k)));
+        s3 = _mm512_add_ps(s3, _mm512_mul_ps(x, r[3].chunk<kFast>(c0, k)));
+      });
+    acc[j] = reduce16(s0);
+    acc[j + 1] = reduce16(s1);
+    acc[j + 2] = reduce16(s2);
+    acc[j + 3] = reduce16(s3);
+  }
+  for (; j < W.out; ++j) {
+    r[0].row = W.w + static_cast<size_t>(j) * in;
+    __m512 s = _mm512_setzero_ps();
+    for (int g = 0; g < seg.n; ++g)
+      aligned_chunks<1>(r, seg.b[g], seg.e[g], W.in, [&]<bool kFast>(int c0, __mmask16 k) {
+        const __m512 x = kFast ? _mm512_loadu_ps(a + c0) : _mm512_maskz_loadu_ps(k, a + c0);
+        s = _mm512_add_ps(s, _mm512_mul_ps(x, r[0].chunk<kFast>(c0, k)));
+      });
+    acc[j] = reduce16(s);
+  }
+}
+
+// Rows this long or longer are read in whole lines. In the step the long rows are W0's (677-1,274
+// inputs in the zoo), streamed from memory; the short ones (W1, readouts: 50-101 inputs) come from
+// cache, prefetched during the W0 pass, where the two loads of an unaligned chunk cost less than the
+// per-row setup and the permutes: from L2 the line-read kernel was 0.5-0.8x the unaligned one, from
+// memory 1.0x at 200 inputs and 1.03-1.12x at 401-777 (108-row matrices, alternated in one process).
+constexpr int kLineReadMinInputs = 256;
+
+void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+  if (W.in >= kLineReadMinInputs) preactivate_lines(a, W, acc, skip, also);
+  else preactivate_unaligned(a, W, acc, skip, also);
 }
 
 void backprop(const MatrixView& W, const float* delta, float* err, int need) {

@@ -1,10 +1,13 @@
 // The kernel implementations (AVX-512 and portable) against each other — bit for bit, on shapes that
 // exercise every chunk/mask case and skipped input ranges — and against a plain double computation.
 #include <gtest/gtest.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -149,6 +152,45 @@ TEST_F(KernelSets, PrefetchRangesChangeNothing) {
     const auto without = run_all(impl, true, false);
     ASSERT_EQ(with.size(), without.size());
     for (size_t i = 0; i < with.size(); ++i) EXPECT_TRUE(with[i] == without[i]) << impl << " " << i;
+  }
+}
+
+// The forward pass reads long rows in whole cache lines (aligned loads, one permute per chunk): at
+// every float offset of the matrix, with skips that start and end inside chunks, at the row's ends and
+// across the last line, it gives the portable kernels' bits, and it never loads past the matrix: each
+// matrix ends within pad floats of a page that is not readable, so a load of the line after the last
+// row's last line would fault.
+TEST_F(KernelSets, LongRowsReadInLinesAtEveryOffset) {
+  const long page = sysconf(_SC_PAGESIZE);
+  const Case shapes[] = {{256, 3, {}},        {257, 5, {}},        {271, 5, {255, 271}}, {300, 4, {17, 290}},
+                         {512, 4, {0, 256}},  {777, 9, {245, 500}}, {1000, 2, {16, 984}}, {433, 1, {400, 433}},
+                         {290, 6, {30, 31}},  {288, 4, {272, 288}}};
+  for (const Case& c : shapes) {
+    const size_t n = static_cast<size_t>(c.in) * c.out;
+    const size_t data_pages = (n * sizeof(float) + 64 * sizeof(float) + page - 1) / page + 1;
+    const size_t bytes = (data_pages + 1) * page;
+    void* mem = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    ASSERT_NE(mem, MAP_FAILED);
+    char* guard = static_cast<char*>(mem) + data_pages * page;
+    ASSERT_EQ(mprotect(guard, page, PROT_NONE), 0);
+    for (int pad = 0; pad < 16; ++pad) {
+      float* w = reinterpret_cast<float*>(guard) - pad - n;
+      Data x(c, 100 + pad);
+      std::copy(x.w.begin(), x.w.end(), w);
+      std::vector<float> want(c.out, -7.0f);
+      ASSERT_TRUE(set_kernels("portable"));
+      preactivate_matrix(x.an.data(), MatrixView{w, nullptr, c.in, c.out}, want.data(), c.skip);
+      for (const std::string& impl : available_kernels()) {
+        ASSERT_TRUE(set_kernels(impl));
+        std::vector<float> got(c.out, -7.0f);
+        preactivate_matrix(x.an.data(), MatrixView{w, nullptr, c.in, c.out}, got.data(), c.skip);
+        for (int j = 0; j < c.out; ++j)
+          EXPECT_EQ(std::memcmp(&got[j], &want[j], sizeof(float)), 0)
+              << impl << " in=" << c.in << " out=" << c.out << " pad=" << pad << " row " << j << ": " << got[j]
+              << " vs " << want[j];
+      }
+    }
+    munmap(mem, bytes);
   }
 }
 
