@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -155,42 +156,81 @@ TEST_F(KernelSets, PrefetchRangesChangeNothing) {
   }
 }
 
-// The forward pass reads long rows in whole cache lines (aligned loads, one permute per chunk): at
-// every float offset of the matrix, with skips that start and end inside chunks, at the row's ends and
-// across the last line, it gives the portable kernels' bits, and it never loads past the matrix: each
-// matrix ends within pad floats of a page that is not readable, so a load of the line after the last
-// row's last line would fault.
-TEST_F(KernelSets, LongRowsReadInLinesAtEveryOffset) {
-  const long page = sysconf(_SC_PAGESIZE);
-  const Case shapes[] = {{256, 3, {}},        {257, 5, {}},        {271, 5, {255, 271}}, {300, 4, {17, 290}},
+// A buffer whose last page cannot be read: a matrix placed to end within `pad` floats of it faults
+// if a kernel loads the line after its last row's last line.
+class GuardedBuffer {
+ public:
+  explicit GuardedBuffer(size_t floats) {
+    page_ = static_cast<size_t>(sysconf(_SC_PAGESIZE));
+    data_pages_ = (floats * sizeof(float) + page_ - 1) / page_ + 1;
+    bytes_ = (data_pages_ + 1) * page_;
+    mem_ = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (mem_ == MAP_FAILED) throw std::runtime_error("mmap failed");
+    if (mprotect(end(), page_, PROT_NONE) != 0) throw std::runtime_error("mprotect failed");
+  }
+  ~GuardedBuffer() { munmap(mem_, bytes_); }
+  GuardedBuffer(const GuardedBuffer&) = delete;
+  GuardedBuffer& operator=(const GuardedBuffer&) = delete;
+  char* end() const { return static_cast<char*>(mem_) + data_pages_ * page_; }
+  float* first() const { return static_cast<float*>(mem_); }  // the readable part: [first(), end())
+  size_t floats() const { return data_pages_ * page_ / sizeof(float); }
+
+ private:
+  size_t page_, data_pages_, bytes_;
+  void* mem_;
+};
+
+// Long rows are read (forward pass) and read and written (fused updates) in whole cache lines:
+// aligned loads and stores, one permute per chunk and stream. At every float offset of W and of M
+// (apart), with skips that start and end inside chunks, at the row's ends and across the last line,
+// they give the portable kernels' bits — weights, momenta, pre-activations, and every float around the
+// matrices unchanged — and they never load past the matrix (the guard page would fault).
+TEST_F(KernelSets, LongRowsInWholeLinesAtEveryOffset) {
+  const Case shapes[] = {{256, 3, {}},        {257, 5, {}},         {271, 5, {255, 271}}, {300, 4, {17, 290}},
                          {512, 4, {0, 256}},  {777, 9, {245, 500}}, {1000, 2, {16, 984}}, {433, 1, {400, 433}},
-                         {290, 6, {30, 31}},  {288, 4, {272, 288}}};
+                         {290, 6, {30, 31}},  {288, 4, {272, 288}}, {80, 7, {}},          {101, 5, {3, 50}},
+                         {96, 3, {81, 96}},   {97, 2, {0, 17}}};
+  std::vector<std::string> impls = {"portable"};  // the reference first
+  for (const std::string& impl : available_kernels())
+    if (impl != "portable") impls.push_back(impl);
   for (const Case& c : shapes) {
     const size_t n = static_cast<size_t>(c.in) * c.out;
-    const size_t data_pages = (n * sizeof(float) + 64 * sizeof(float) + page - 1) / page + 1;
-    const size_t bytes = (data_pages + 1) * page;
-    void* mem = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    ASSERT_NE(mem, MAP_FAILED);
-    char* guard = static_cast<char*>(mem) + data_pages * page;
-    ASSERT_EQ(mprotect(guard, page, PROT_NONE), 0);
+    GuardedBuffer wbuf(n + 64), mbuf(n + 64);
     for (int pad = 0; pad < 16; ++pad) {
-      float* w = reinterpret_cast<float*>(guard) - pad - n;
-      Data x(c, 100 + pad);
-      std::copy(x.w.begin(), x.w.end(), w);
-      std::vector<float> want(c.out, -7.0f);
-      ASSERT_TRUE(set_kernels("portable"));
-      preactivate_matrix(x.an.data(), MatrixView{w, nullptr, c.in, c.out}, want.data(), c.skip);
-      for (const std::string& impl : available_kernels()) {
-        ASSERT_TRUE(set_kernels(impl));
-        std::vector<float> got(c.out, -7.0f);
-        preactivate_matrix(x.an.data(), MatrixView{w, nullptr, c.in, c.out}, got.data(), c.skip);
-        for (int j = 0; j < c.out; ++j)
-          EXPECT_EQ(std::memcmp(&got[j], &want[j], sizeof(float)), 0)
-              << impl << " in=" << c.in << " out=" << c.out << " pad=" << pad << " row " << j << ": " << got[j]
-              << " vs " << want[j];
+      const int mpad = (pad * 7 + 3) % 16;  // W and M at different offsets within their lines
+      float* w = reinterpret_cast<float*>(wbuf.end()) - pad - n;
+      float* m = reinterpret_cast<float*>(mbuf.end()) - mpad - n;
+      const Data x(c, 100 + pad);
+      for (int kind = 0; kind < 3; ++kind) {
+        std::vector<float> wref, mref, accref;
+        for (const std::string& impl : impls) {
+          ASSERT_TRUE(set_kernels(impl));
+          std::fill(wbuf.first(), wbuf.first() + wbuf.floats(), 3.0f);
+          std::fill(mbuf.first(), mbuf.first() + mbuf.floats(), 5.0f);
+          std::copy(x.w.begin(), x.w.end(), w);
+          std::copy(x.m.begin(), x.m.end(), m);
+          std::vector<float> acc(c.out, -7.0f);
+          const MatrixView V{w, m, c.in, c.out};
+          if (kind == 0) preactivate_matrix(x.an.data(), V, acc.data(), c.skip);
+          if (kind == 1)
+            update_then_forward_matrix(V, x.a.data(), x.d.data(), 0.05f, 0.5f, x.an.data(), acc.data(), c.skip);
+          if (kind == 2)
+            update2_then_forward_matrix(V, x.a.data(), x.d.data(), x.d2.data(), 0.05f, 0.5f, x.an.data(), acc.data(),
+                                        c.skip);
+          std::vector<float> wall(wbuf.first(), wbuf.first() + wbuf.floats());
+          std::vector<float> mall(mbuf.first(), mbuf.first() + mbuf.floats());
+          if (impl == "portable") {
+            wref = wall, mref = mall, accref = acc;
+            continue;
+          }
+          const std::string what = impl + " kind " + std::to_string(kind) + " in=" + std::to_string(c.in) +
+                                   " out=" + std::to_string(c.out) + " pad=" + std::to_string(pad);
+          EXPECT_EQ(std::memcmp(acc.data(), accref.data(), acc.size() * sizeof(float)), 0) << what;
+          EXPECT_EQ(std::memcmp(wall.data(), wref.data(), wall.size() * sizeof(float)), 0) << what;
+          EXPECT_EQ(std::memcmp(mall.data(), mref.data(), mall.size() * sizeof(float)), 0) << what;
+        }
       }
     }
-    munmap(mem, bytes);
   }
 }
 
