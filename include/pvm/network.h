@@ -144,9 +144,13 @@ class Network {
 
   // Raw state for snapshots. The layout is a pure function of the spec (and inference_only: then
   // params holds the weights only, and each Mat's m offset equals its w offset); sizes are checked
-  // on import. params = every weight (weight_count() floats), then every momentum in the same order.
+  // on import. params = every weight (weight_count() floats), then (from momentum_offset(), after a
+  // gap of fewer than 16 zeros) every momentum in the same order.
   std::vector<float>& params() { return params_; }
   size_t weight_count() const { return weight_count_; }
+  // Where the momenta start in params (training networks): weight_count() rounded up to a whole number
+  // of 64-byte lines, so every M row sits at its W row's offset within a line.
+  size_t momentum_offset() const { return momentum_offset_; }
   std::vector<float>& state() { return state_; }
   std::vector<float>& published_hidden() { return pub_hidden_; }
   std::vector<float>& published_readout() { return pub_readout_; }
@@ -202,6 +206,7 @@ class Network {
   uint64_t seed_;
   NetworkOptions options_;
   size_t weight_count_ = 0;
+  size_t momentum_offset_ = 0;
   int lag_ = 1;  // 2 with predict_two_steps
   std::vector<UnitLayout> layouts_;
   std::vector<float> params_;

@@ -40,15 +40,32 @@ std::vector<float>* tensor_target(Network& net, int i) {
 }
 
 // How the params tensor is laid out. Files without the key were written before the output-major
-// layout (pvm 0.1 of issue 2); they and "output-major" files are converted on load.
-//  * "split-output-major" (current, Network::build_layouts): every weight matrix, then every momentum
+// layout (pvm 0.1 of issue 2); they and the later layouts below the current one are converted on load.
+//  * "split-output-major-padded" (current, Network::build_layouts): every weight matrix, then from
+//    momentum_offset() (weight_count() rounded up to 16 floats; the gap holds zeros) every momentum
 //    buffer in the same order; per unit the matrices in the order a learning visit streams them.
+//  * "split-output-major": the same with the momenta right after the weights (no gap).
 //  * "output-major": per unit, for each predictor matrix then each readout matrix, W then M (out rows
 //    of in floats each).
 //  * "input-major" (absent key): as "output-major" with each matrix stored input by input.
-constexpr const char* kParamLayout = "split-output-major";
+constexpr const char* kParamLayout = "split-output-major-padded";
+constexpr const char* kSplitParamLayout = "split-output-major";
 constexpr const char* kOutputMajorParamLayout = "output-major";
 constexpr const char* kLegacyParamLayout = "input-major";
+
+// Floats the params tensor of a file in `layout` holds for this network's model.
+size_t stored_params_size(const Network& net, const nlohmann::json& layout) {
+  const size_t p = net.weight_count();
+  return layout == kParamLayout ? (p + 15) / 16 * 16 + p : 2 * p;
+}
+
+// Copies a "split-output-major" file's params (weights, then momenta with no gap) into the network.
+void import_split_params(Network& net, const float* src) {
+  std::vector<float>& p = net.params();
+  const size_t n = net.weight_count();
+  std::copy(src, src + n, p.begin());
+  if (!net.inference_only()) std::copy(src + n, src + 2 * n, p.begin() + static_cast<std::ptrdiff_t>(net.momentum_offset()));
+}
 
 // Copies an older layout's params (weights and momenta of every matrix, `src`) into the network in
 // its own layout, transposing the matrices of input-major files. An inference-only network takes
@@ -163,35 +180,42 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   }
   // Older params layouts are converted once the tensors are verified (below).
   const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
-  if (layout != kParamLayout && layout != kOutputMajorParamLayout && layout != kLegacyParamLayout) {
+  if (layout != kParamLayout && layout != kSplitParamLayout && layout != kOutputMajorParamLayout &&
+      layout != kLegacyParamLayout) {
     throw SnapshotError(path + ": unknown param_layout " + layout.dump() + " (this pvm reads '" + kParamLayout +
-                        "', '" + kOutputMajorParamLayout + "' and '" + kLegacyParamLayout +
+                        "', '" + kSplitParamLayout + "', '" + kOutputMajorParamLayout + "' and '" + kLegacyParamLayout +
                         "') — the snapshot was written by a newer pvm; upgrade pvm");
   }
-  const bool old_layout = layout != kParamLayout;
-  std::vector<float> old_params;  // an older layout's params, converted after the checks
+  bool old_layout = layout != kParamLayout;
+  std::vector<float> old_params;   // a copy of an older layout's params read straight into the network
+  const float* old_src = nullptr;  // an older layout's params, converted after the checks
   LoadedNetwork out;
   try {
     // The metadata is verified now; the early network was built from exactly it.
     out.net = early ? std::move(early) : std::make_unique<Network>(spec, m.at("seed").get<uint64_t>(), threads, options);
     Network& net = *out.net;
+    // A split file whose weight count is a whole number of lines has no gap: it is the current layout.
+    if (layout == kSplitParamLayout && net.momentum_offset() == net.weight_count()) old_layout = false;
     for (int i = 0; i < 4; ++i) {
       const Tensor& t = c.get(kTensors[i]);
       std::vector<float>* dst = tensor_target(net, i);
       if (t.placed) {
         if (t.dtype != DType::kF32) throw bad(std::string("tensor '") + kTensors[i] + "' is not float32");
-        if (i == 0 && old_layout) old_params = *dst;  // converted in place below (older files only)
+        if (i == 0 && old_layout) {  // converted in place below (older files only)
+          old_params = *dst;
+          old_src = old_params.data();
+        }
         continue;  // read straight into the network, size checked when it was placed
       }
       // The file always holds weights and momenta; an inference-only network takes the weights.
-      const size_t need = (i == 0 && options.inference_only) ? 2 * dst->size() : dst->size();
+      const size_t need = i == 0 ? stored_params_size(net, layout) : dst->size();
       if (t.dtype != DType::kF32 || t.element_count() != static_cast<int64_t>(need)) {
         throw SnapshotError(path + ": tensor '" + kTensors[i] + "' has " + std::to_string(t.element_count()) +
                             " values but the model in its metadata needs " + std::to_string(need) +
                             " (wrong model) — the snapshot does not match its own spec; use another snapshot");
       }
       if (i == 0 && old_layout) {
-        old_params.assign(t.f32(), t.f32() + t.element_count());
+        old_src = t.f32();  // c outlives the conversion below
       } else if (i == 0 && options.inference_only) {
         std::memcpy(dst->data(), t.bytes.data(), dst->size() * sizeof(float));  // the weights come first
       } else {
@@ -220,7 +244,8 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   if (m.contains("state_hash") && m["state_hash"].is_string() &&
       m["state_hash"] != hex64(stored_state_hash(c, *out.net, out.net->steps_done())))
     throw bad("the state hash in the metadata does not match the tensors");
-  if (old_layout) import_old_params(*out.net, old_params.data(), layout == kLegacyParamLayout);
+  if (old_layout && layout == kSplitParamLayout) import_split_params(*out.net, old_src);
+  else if (old_layout) import_old_params(*out.net, old_src, layout == kLegacyParamLayout);
   out.meta = m;
   out.run = m.value("run", nlohmann::json::object());
   return out;

@@ -185,7 +185,7 @@ void Network::build_layouts() {
   const size_t nunits = topo_.units.size();
   layouts_.resize(nunits);
   // The params arena: every weight matrix of every unit, then (unless inference-only) every momentum
-  // buffer in the same order, so M = W + weight_count. Units follow each other in index order (a
+  // buffer in the same order, so M = W + momentum_offset (weight_count rounded up to 16 floats). Units follow each other in index order (a
   // worker's range is contiguous), and a unit's matrices are in the order a learning visit first
   // streams them: readout last-to-first, predictor last-to-first, W0 last. The weight and momentum
   // streams of a worker thus run forward through memory without gaps, unit after unit, and the
@@ -250,15 +250,20 @@ void Network::build_layouts() {
     L.other_rows_end = L.lateral_rows_begin + static_cast<int>(ut.context.size()) * H;
   }
   weight_count_ = p;
+  // Momenta start a whole number of cache lines after the weights, so every matrix's M rows sit at the
+  // same offset within their lines as its W rows (the fused update kernels read and write both a
+  // line at a time). The gap (fewer than 16 floats) stays 0.
+  const size_t mom_offset = (p + 15) / 16 * 16;
+  momentum_offset_ = mom_offset;
   for (UnitLayout& L : layouts_) {
     for (auto* mats : {&L.predictor, &L.readout})
-      for (UnitLayout::Mat& m : *mats) m.m = options_.inference_only ? m.w : m.w + weight_count_;
-    L.momentum_begin = options_.inference_only ? L.param_begin : L.param_begin + weight_count_;
-    L.momentum_end = options_.inference_only ? L.param_end : L.param_end + weight_count_;
+      for (UnitLayout::Mat& m : *mats) m.m = options_.inference_only ? m.w : m.w + mom_offset;
+    L.momentum_begin = options_.inference_only ? L.param_begin : L.param_begin + mom_offset;
+    L.momentum_end = options_.inference_only ? L.param_end : L.param_end + mom_offset;
     L.cost = 4.0 * static_cast<double>(L.ring_stride) +
              static_cast<double>(L.param_end - L.param_begin) * (options_.inference_only ? 1.0 : 2.0);
   }
-  if (!options_.inference_only) p *= 2;
+  if (!options_.inference_only) p = mom_offset + p;
   params_.assign(p, 0.0f);
   state_.assign(s, 0.0f);
   readout_pub_total_ = r;

@@ -226,167 +226,125 @@ void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, Pre
   else preactivate_unaligned(a, W, acc, skip, also);
 }
 
-// The fused updates of long rows in whole lines. A row of W and its row of M are each read once, a
-// line at a time, with aligned loads; each 16-input chunk is assembled from two lines with a permute
-// (as in preactivate_lines), updated in the chunk's lanes (the same multiplies and adds as the
-// portable kernels, so the same bits), and written back a line at a time with aligned stores: the
-// line that starts 16 - off floats before the chunk ends is assembled from the previous chunk's new
-// values and this chunk's with a second permute. Only lanes of the segment are stored (masked stores
-// at its first two and last lines); only lanes of the row are loaded.
-struct LineIo {
-  float* row;
-  float* base;
-  int off;
-  __m512i ld_idx;  // chunk lane l = element off + l of (cur, nxt)
-  __m512i st_idx;  // line position p = element 16 - off + p of (previous chunk, this chunk)
-  __m512 cur;      // the line holding the current chunk's first element
-  __m512 prev;     // the previous chunk's new values
-
-  static __mmask16 lanes(int lo, int hi) {
-    lo = lo < 0 ? 0 : lo;
-    hi = hi > 16 ? 16 : hi;
-    return hi <= lo ? static_cast<__mmask16>(0) : lane_mask(lo, hi);
-  }
-  void start(int in, int i0) {
-    off = static_cast<int>((reinterpret_cast<uintptr_t>(row) >> 2) & 15);
-    base = row - off;
-    const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    ld_idx = _mm512_add_epi32(lane, _mm512_set1_epi32(off));
-    st_idx = _mm512_add_epi32(lane, _mm512_set1_epi32(16 - off));
-    cur = _mm512_maskz_load_ps(lanes(off - i0, off + in - i0), base + i0);
-    prev = _mm512_setzero_ps();
-  }
-  // The chunk at input i0 (zero outside k); kFast: whole chunk, next line inside the row.
-  template <bool kFast>
-  __m512 load(int in, int i0, __mmask16 k, __m512& nxt) const {
-    const float* line = base + i0 + 16;
-    if constexpr (kFast) {
-      nxt = _mm512_load_ps(line);
-      return _mm512_permutex2var_ps(cur, ld_idx, nxt);
-    } else {
-      nxt = _mm512_maskz_load_ps(lanes(0, in - (i0 + 16 - off)), line);
-      return _mm512_maskz_permutex2var_ps(k, cur, ld_idx, nxt);
-    }
-  }
-  // Stores the line at base + i0 (elements i0 - off .. i0 - off + 15) from the previous chunk's new
-  // values and v; kFast: every element of the line lies in the segment [b, e).
-  template <bool kFast>
-  void store(int i0, __m512 v, int b, int e) {
-    const __m512 line = _mm512_permutex2var_ps(prev, st_idx, v);
-    if constexpr (kFast) _mm512_store_ps(base + i0, line);
-    else _mm512_mask_store_ps(base + i0, lanes(b - (i0 - off), e - (i0 - off)), line);
-    prev = v;
-  }
-};
-
-// Op: (a chunk, old w chunk, old m chunk) -> (new w, new m), elementwise.
+// The fused updates in the rows' own memory frame, for a W row and an M row at the same offset within
+// their cache lines (the arena keeps them so: Network::build_layouts): each line of both is read and
+// written whole, with aligned 256-bit halves, and the inputs are loaded at the row's offset (from
+// L1), so input i sits in lane (i + off) mod 16 of every vector; the 16 lane sums are turned back to
+// lane i mod 16 once per row (a rotation by off) before the fixed reduction tree. Each lane sum adds
+// the same products in the same order as the portable kernel's, so the bits are the same.
 template <class Op>
-inline void update_forward_lines(const MatrixView& W, const float* a_train, const float* a_new, float* acc,
+inline void update_forward_frame(const MatrixView& W, const float* a_train, const float* a_new, float* acc,
                                  Skip skip, PrefetchRange also, Op&& op) {
   PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   const int in = W.in;
-  LineIo w, m;
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   for (int j = 0; j < W.out; ++j) {
-    w.row = W.w + static_cast<size_t>(j) * in;
-    m.row = W.m + static_cast<size_t>(j) * in;
+    float* w = W.w + static_cast<size_t>(j) * in;
+    const int off = static_cast<int>((reinterpret_cast<uintptr_t>(w) >> 2) & 15);
+    float* wb = w - off;
+    float* mb = W.m + static_cast<size_t>(j) * in - off;
+    const float* ab = a_train - off;
+    const float* nb = a_new - off;
     op.row(j);
-    __m512 s = _mm512_setzero_ps();
+    __m256 s0 = _mm256_setzero_ps(), s1 = s0;
+    // Half a line at position q (0 or 8 within the line at p) under mask k (full: all eight).
+    auto half = [&]<bool kFull>(int q, __mmask8 k, __m256& sum) {
+      __m256 wv, mv, av, nv;
+      if constexpr (kFull) {
+        wv = _mm256_load_ps(wb + q), mv = _mm256_load_ps(mb + q);
+        av = _mm256_loadu_ps(ab + q), nv = _mm256_loadu_ps(nb + q);
+      } else {
+        wv = _mm256_maskz_load_ps(k, wb + q), mv = _mm256_maskz_load_ps(k, mb + q);
+        av = _mm256_maskz_loadu_ps(k, ab + q), nv = _mm256_maskz_loadu_ps(k, nb + q);
+      }
+      __m256 nw, nm;
+      op(av, wv, mv, nw, nm);
+      if constexpr (kFull) {
+        _mm256_store_ps(mb + q, nm);
+        _mm256_store_ps(wb + q, nw);
+      } else {
+        _mm256_mask_store_ps(mb + q, k, nm);
+        _mm256_mask_store_ps(wb + q, k, nw);
+      }
+      sum = _mm256_add_ps(sum, _mm256_mul_ps(nv, nw));
+    };
+    auto line = [&](int p, __mmask16 k) {
+      half.template operator()<false>(p, static_cast<__mmask8>(k), s0);
+      half.template operator()<false>(p + 8, static_cast<__mmask8>(k >> 8), s1);
+    };
     for (int g = 0; g < seg.n; ++g) {
-      const int b = seg.b[g], e = seg.e[g];
-      int i0 = b & ~15;
-      w.start(in, i0);
-      m.start(in, i0);
-      auto step = [&]<bool kLoadFast, bool kStoreFast>(int c0, __mmask16 k) {
-        __m512 wn, mn;
-        const __m512 wv = w.load<kLoadFast>(in, c0, k, wn);
-        const __m512 mv = m.load<kLoadFast>(in, c0, k, mn);
-        const __m512 av = kLoadFast ? _mm512_loadu_ps(a_train + c0) : _mm512_maskz_loadu_ps(k, a_train + c0);
-        const __m512 an = kLoadFast ? _mm512_loadu_ps(a_new + c0) : _mm512_maskz_loadu_ps(k, a_new + c0);
-        __m512 nw, nm;
-        op(av, wv, mv, nw, nm);
-        s = _mm512_add_ps(s, _mm512_mul_ps(an, nw));
-        m.store<kStoreFast>(c0, nm, b, e);
-        w.store<kStoreFast>(c0, nw, b, e);
-        w.cur = wn;
-        m.cur = mn;
-        __builtin_prefetch(w.base + c0 + 1024, 1, 0);
-        __builtin_prefetch(m.base + c0 + 1024, 1, 0);
-      };
-      // First chunk (partial or whole), then the second (its line may still reach before b), then
-      // the chunks whose lines lie inside the segment and the row, then the rest.
-      if (i0 < b || e - i0 < 16) {
-        step.template operator()<false, false>(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
-        i0 += 16;
+      // Positions [lo, hi) of the row's frame hold the segment's inputs.
+      const int lo = seg.b[g] + off, hi = seg.e[g] + off;
+      int p = lo & ~15;
+      if (p < lo || hi - p < 16) {
+        line(p, lane_mask(lo - p, hi - p < 16 ? hi - p : 16));
+        p += 16;
       }
-      if (i0 + 16 <= e && i0 < b + 15) {
-        step.template operator()<false, false>(i0, static_cast<__mmask16>(0xFFFF));
-        i0 += 16;
+      for (; p + 16 <= hi; p += 16) {
+        __builtin_prefetch(wb + p + 1024, 1, 0);
+        __builtin_prefetch(mb + p + 1024, 1, 0);
+        half.template operator()<true>(p, 0xFF, s0);
+        half.template operator()<true>(p + 8, 0xFF, s1);
       }
-      for (; i0 + 16 <= e && i0 + 32 <= in; i0 += 16)
-        step.template operator()<true, true>(i0, static_cast<__mmask16>(0xFFFF));
-      for (; i0 + 16 <= e; i0 += 16) step.template operator()<false, false>(i0, static_cast<__mmask16>(0xFFFF));
-      if (i0 < e) {
-        step.template operator()<false, false>(i0, lane_mask(0, e - i0));
-        i0 += 16;
-      }
-      // The line after the last chunk holds the rest of its new values.
-      m.store<false>(i0, _mm512_setzero_ps(), b, e);
-      w.store<false>(i0, _mm512_setzero_ps(), b, e);
+      if (p < hi) line(p, lane_mask(0, hi - p));
     }
     for (int q = 0; q < 4; ++q) pf.next();
-    acc[j] = reduce16(s);
+    const __m512 sm = _mm512_insertf32x8(_mm512_castps256_ps512(s0), s1, 1);
+    const __m512i rot = _mm512_and_si512(_mm512_add_epi32(lane, _mm512_set1_epi32(off)), _mm512_set1_epi32(15));
+    acc[j] = reduce16(_mm512_permutexvar_ps(rot, sm));
   }
 }
 
-void update_forward_l(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
+void update_forward_f(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
                       const float* a_new, float* acc, Skip skip, PrefetchRange also) {
   struct Op {
     const float* delta;
     float eta;
-    __m512 vmu, g;
-    void row(int j) { g = _mm512_set1_ps(eta * delta[j]); }
-    void operator()(__m512 a, __m512 w, __m512 m, __m512& nw, __m512& nm) const {
-      nm = _mm512_add_ps(_mm512_mul_ps(g, a), _mm512_mul_ps(vmu, m));
-      nw = _mm512_add_ps(w, nm);
+    __m256 vmu, g;
+    void row(int j) { g = _mm256_set1_ps(eta * delta[j]); }
+    void operator()(__m256 a, __m256 w, __m256 m, __m256& nw, __m256& nm) const {
+      nm = _mm256_add_ps(_mm256_mul_ps(g, a), _mm256_mul_ps(vmu, m));
+      nw = _mm256_add_ps(w, nm);
     }
-  } op{delta, eta, _mm512_set1_ps(mu), _mm512_setzero_ps()};
-  update_forward_lines(W, a_train, a_new, acc, skip, also, op);
+  } op{delta, eta, _mm256_set1_ps(mu), _mm256_setzero_ps()};
+  update_forward_frame(W, a_train, a_new, acc, skip, also, op);
 }
 
-void update2_forward_l(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta,
+void update2_forward_f(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta,
                        float mu, const float* a_new, float* acc, Skip skip, PrefetchRange also) {
   struct Op {
     const float *d1, *d2;
     float eta;
-    __m512 vmu, g1, g2;
+    __m256 vmu, g1, g2;
     void row(int j) {
-      g1 = _mm512_set1_ps(eta * d1[j]);
-      g2 = _mm512_set1_ps(eta * d2[j]);
+      g1 = _mm256_set1_ps(eta * d1[j]);
+      g2 = _mm256_set1_ps(eta * d2[j]);
     }
-    void operator()(__m512 a, __m512 w, __m512 m, __m512& nw, __m512& nm) const {
-      const __m512 u1 = _mm512_add_ps(_mm512_mul_ps(g1, a), _mm512_mul_ps(vmu, m));
-      const __m512 w1 = _mm512_add_ps(w, u1);
-      nm = _mm512_add_ps(_mm512_mul_ps(g2, a), _mm512_mul_ps(vmu, u1));
-      nw = _mm512_add_ps(w1, nm);
+    void operator()(__m256 a, __m256 w, __m256 m, __m256& nw, __m256& nm) const {
+      const __m256 u1 = _mm256_add_ps(_mm256_mul_ps(g1, a), _mm256_mul_ps(vmu, m));
+      const __m256 w1 = _mm256_add_ps(w, u1);
+      nm = _mm256_add_ps(_mm256_mul_ps(g2, a), _mm256_mul_ps(vmu, u1));
+      nw = _mm256_add_ps(w1, nm);
     }
-  } op{d1, d2, eta, _mm512_set1_ps(mu), _mm512_setzero_ps(), _mm512_setzero_ps()};
-  update_forward_lines(W, a_train, a_new, acc, skip, also, op);
+  } op{d1, d2, eta, _mm256_set1_ps(mu), _mm256_setzero_ps(), _mm256_setzero_ps()};
+  update_forward_frame(W, a_train, a_new, acc, skip, also, op);
 }
 
-// Rows this long or longer are updated in whole lines (from L2 and from memory alike: 108-row
-// matrices alternated in one process, the line kernel against the portable one: x0.75-0.82 at 50
-// inputs, x0.93-1.17 at 64, x1.01-1.24 at 80, x1.07-1.9 at 101-777).
-constexpr int kLineUpdateMinInputs = 80;
+// W and M rows at the same offset within their cache lines (the network's arena always; a caller's
+// own matrices maybe not): the frame kernels, otherwise the portable ones.
+inline bool same_line_offset(const MatrixView& W) {
+  return ((reinterpret_cast<uintptr_t>(W.w) ^ reinterpret_cast<uintptr_t>(W.m)) & 63) == 0;
+}
 
 void update_forward_sel(const MatrixView& W, const float* a_train, const float* delta, float eta, float mu,
                         const float* a_new, float* acc, Skip skip, PrefetchRange also) {
-  if (W.in >= kLineUpdateMinInputs) update_forward_l(W, a_train, delta, eta, mu, a_new, acc, skip, also);
+  if (same_line_offset(W)) update_forward_f(W, a_train, delta, eta, mu, a_new, acc, skip, also);
   else kPortable.update_forward(W, a_train, delta, eta, mu, a_new, acc, skip, also);
 }
 void update2_forward_sel(const MatrixView& W, const float* a_train, const float* d1, const float* d2, float eta,
                          float mu, const float* a_new, float* acc, Skip skip, PrefetchRange also) {
-  if (W.in >= kLineUpdateMinInputs) update2_forward_l(W, a_train, d1, d2, eta, mu, a_new, acc, skip, also);
+  if (same_line_offset(W)) update2_forward_f(W, a_train, d1, d2, eta, mu, a_new, acc, skip, also);
   else kPortable.update2_forward(W, a_train, d1, d2, eta, mu, a_new, acc, skip, also);
 }
 
@@ -495,13 +453,15 @@ void backprop_update(const MatrixView& W, const float* a, const float* delta, fl
   }
 }
 
-// The default set ("avx512"): the forward pass and the fused W0 updates in 512-bit registers reading
-// and writing whole cache lines (long rows; short rows: the unaligned forward kernel and the portable
-// updates), the other updates portable (vectorised by the compiler with 256-bit registers). Rows
-// start at any float offset, so a 512-bit access of a row mostly straddles two cache lines: the
-// plain 512-bit fused update streamed 34 GB/s against 47 GB/s for the 256-bit one (bench_step
-// BM_Kernel), and the line kernels avoid the split accesses instead. "avx512-full" keeps the plain
-// zmm update kernels, tested bit for bit against the portable ones, for CPUs where they pay.
+// The default set ("avx512"): the forward pass in 512-bit registers (long rows read in whole lines),
+// the fused W0 updates in the rows' memory frame with aligned 256-bit halves, the other updates
+// portable (vectorised by the compiler with 256-bit registers). Rows start at any float offset, so
+// most 512-bit accesses of a row straddle two cache lines: the plain 512-bit fused update streamed
+// 34 GB/s against 47 GB/s for the 256-bit one (bench_step BM_Kernel), and an update reading and
+// writing whole lines with 512-bit registers and permutes was 0.84-0.87x the portable kernel in the
+// step on some minutes of the host and 1.2-1.3x on others; the frame kernel was 0.997-1.22x (the
+// same runs, alternated in one process). "avx512-full" keeps the plain zmm update kernels, tested bit
+// for bit against the portable ones, for CPUs where they pay.
 const KernelSet kAvx512Full = {"avx512-full", preactivate, backprop, update, update_forward, update2_forward,
                                backprop_update};
 const KernelSet kAvx512 = {"avx512",

@@ -120,7 +120,8 @@ TEST(NetworkSnapshot, InferenceOnlyLoadRunsTheSameFrozenSteps) {
   LoadedNetwork full = load_network(dir + "/n.pvm", 2);
   LoadedNetwork lite = load_network(dir + "/n.pvm", 1, NetworkOptions{.inference_only = true});
   ASSERT_TRUE(lite.net->inference_only());
-  EXPECT_EQ(lite.net->params().size() * 2, full.net->params().size());
+  EXPECT_EQ(lite.net->params().size(), full.net->weight_count());
+  EXPECT_EQ(full.net->params().size(), full.net->momentum_offset() + full.net->weight_count());
   for (Network* n : {full.net.get(), lite.net.get()}) n->learning().frozen = true;
   for (int t = 60; t < 80; ++t) {
     auto f = frame_for(spec, t);
@@ -156,32 +157,39 @@ std::vector<OldMat> old_layout_offsets(const Network& net) {
         out.push_back({&m, p, p + m.size()});
         p += 2 * m.size();
       }
-  EXPECT_EQ(p, net.params().size());
+  EXPECT_EQ(p, 2 * net.weight_count());
   return out;
 }
 
-// The current layout: all weights, then all momenta in the same order; matrices of a unit in the
-// order a learning visit streams them (readout last to first, predictor last to first).
+// The current layout: all weights, then from the next multiple of 16 floats all momenta in the same
+// order (the gap holds zeros); matrices of a unit in the order a learning visit streams them (readout
+// last to first, predictor last to first).
 TEST(NetworkSnapshot, ParamsAreWeightsThenMomentaInStreamingOrder) {
   Network net(tiny(), 1, 1);
   const size_t half = net.weight_count();
-  ASSERT_EQ(net.params().size(), 2 * half);
+  const size_t moff = net.momentum_offset();
+  EXPECT_EQ(moff % 16, 0u);
+  EXPECT_GE(moff, half);
+  EXPECT_LT(moff, half + 16);
+  EXPECT_NE(moff, half) << "tiny's weight count is not a multiple of 16, so the gap is tested";
+  ASSERT_EQ(net.params().size(), moff + half);
+  for (size_t i = half; i < moff; ++i) EXPECT_EQ(net.params()[i], 0.0f);
   size_t expect = 0;
   for (const UnitLayout& L : net.layouts()) {
     EXPECT_EQ(L.param_begin, expect);
     for (size_t k = L.readout.size(); k-- > 0;) {
       EXPECT_EQ(L.readout[k].w, expect);
-      EXPECT_EQ(L.readout[k].m, expect + half);
+      EXPECT_EQ(L.readout[k].m, expect + moff);
       expect += L.readout[k].size();
     }
     for (size_t k = L.predictor.size(); k-- > 0;) {
       EXPECT_EQ(L.predictor[k].w, expect);
-      EXPECT_EQ(L.predictor[k].m, expect + half);
+      EXPECT_EQ(L.predictor[k].m, expect + moff);
       expect += L.predictor[k].size();
     }
     EXPECT_EQ(L.param_end, expect);
-    EXPECT_EQ(L.momentum_begin, L.param_begin + half);
-    EXPECT_EQ(L.momentum_end, L.param_end + half);
+    EXPECT_EQ(L.momentum_begin, L.param_begin + moff);
+    EXPECT_EQ(L.momentum_end, L.param_end + moff);
   }
   EXPECT_EQ(expect, half);
   Network lite(tiny(), 1, 1, NetworkOptions{.inference_only = true});
@@ -217,7 +225,7 @@ TEST(NetworkSnapshot, CommittedFormatV1FixtureLoads) {
   const std::string dir = test::temp_dir("fixture_resave");
   save_network(dir + "/again.pvm", *ln.net);
   LoadedNetwork again = load_network(dir + "/again.pvm", 1);
-  EXPECT_EQ(again.meta["param_layout"], "split-output-major");
+  EXPECT_EQ(again.meta["param_layout"], "split-output-major-padded");
   EXPECT_EQ(again.net->state_hash(), ln.net->state_hash());
   run(*ln.net, 100, 110);  // and it keeps running
   EXPECT_EQ(ln.net->steps_done(), 110);
@@ -242,7 +250,9 @@ TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
     ASSERT_TRUE(std::equal(p + o.w, p + o.w + o.now->size(), a.net->params().begin() + o.now->w));
     ASSERT_TRUE(std::equal(p + o.m, p + o.m + o.now->size(), a.net->params().begin() + o.now->m));
   }
-  EXPECT_NE(a.net->params(), std::vector<float>(p, p + a.net->params().size()));  // the layout did change
+  const auto n2 = static_cast<std::ptrdiff_t>(2 * a.net->weight_count());  // the file's params
+  EXPECT_NE(std::vector<float>(a.net->params().begin(), a.net->params().begin() + n2), std::vector<float>(p, p + n2))
+      << "the layout did change";
   run(*a.net, 40, 50);
   EXPECT_EQ(a.net->params(), b.net->params());
   EXPECT_EQ(a.net->state(), b.net->state());
@@ -252,6 +262,47 @@ TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
   LoadedNetwork lite = load_network(p50, 1, NetworkOptions{.inference_only = true});
   ASSERT_EQ(lite.net->params().size(), b.net->weight_count());
   EXPECT_TRUE(std::equal(lite.net->params().begin(), lite.net->params().end(), b.net->params().begin()));
+}
+
+// Two snapshots of one run written by the pvm of the "split-output-major" layout (commit 4a7c58c: the
+// momenta right after the weights, no gap) at steps 40 and 50 (tiny, seed 5, 2 threads, this file's
+// run()). Loaded now, each part lands at its new offset; step 40 continued to 50 with the current
+// code gives bit for bit what the old code reached, loaded for training and for inference only; a
+// re-save writes the current layout.
+TEST(NetworkSnapshot, SplitSnapshotsConvertAndResumeBitExactly) {
+  const std::string p40 = test::source_path("tests/fixtures/tiny_split_40.pvm");
+  const std::string p50 = test::source_path("tests/fixtures/tiny_split_50.pvm");
+  LoadedNetwork a = load_network(p40, 2);
+  LoadedNetwork b = load_network(p50, 1);
+  EXPECT_EQ(a.meta["param_layout"], "split-output-major");
+  ASSERT_EQ(a.net->steps_done(), 40);
+  ASSERT_EQ(b.net->steps_done(), 50);
+  const size_t n = a.net->weight_count(), moff = a.net->momentum_offset();
+  ASSERT_NE(n, moff);
+  const SnapshotContents raw = read_snapshot_file(p40);
+  const Tensor& t = raw.get("params");
+  ASSERT_EQ(t.element_count(), static_cast<int64_t>(2 * n));
+  const float* p = t.f32();
+  const std::vector<float>& q = a.net->params();
+  EXPECT_TRUE(std::equal(p, p + n, q.begin()));
+  EXPECT_TRUE(std::equal(p + n, p + 2 * n, q.begin() + static_cast<std::ptrdiff_t>(moff)));
+  for (size_t i = n; i < moff; ++i) EXPECT_EQ(q[i], 0.0f);
+  run(*a.net, 40, 50);
+  EXPECT_EQ(a.net->params(), b.net->params());
+  EXPECT_EQ(a.net->state(), b.net->state());
+  EXPECT_EQ(a.net->published_hidden(), b.net->published_hidden());
+  EXPECT_EQ(a.net->state_hash(), b.net->state_hash());
+  LoadedNetwork lite = load_network(p50, 1, NetworkOptions{.inference_only = true});
+  ASSERT_EQ(lite.net->params().size(), n);
+  EXPECT_TRUE(std::equal(lite.net->params().begin(), lite.net->params().end(), b.net->params().begin()));
+  const std::string dir = test::temp_dir("split_resave");
+  save_network(dir + "/again.pvm", *b.net);
+  LoadedNetwork again = load_network(dir + "/again.pvm", 1);
+  EXPECT_EQ(again.meta["param_layout"], "split-output-major-padded");
+  EXPECT_EQ(read_snapshot_file(dir + "/again.pvm").get("params").element_count(), static_cast<int64_t>(moff + n));
+  EXPECT_EQ(again.net->state_hash(), b.net->state_hash());
+  LoadedNetwork lite2 = load_network(dir + "/again.pvm", 1, NetworkOptions{.inference_only = true});
+  EXPECT_EQ(lite2.net->params(), lite.net->params());
 }
 
 // A layout this pvm does not know is refused with the fix.

@@ -180,57 +180,64 @@ class GuardedBuffer {
   void* mem_;
 };
 
-// Long rows are read (forward pass) and read and written (fused updates) in whole cache lines:
-// aligned loads and stores, one permute per chunk and stream. At every float offset of W and of M
-// (apart), with skips that start and end inside chunks, at the row's ends and across the last line,
-// they give the portable kernels' bits — weights, momenta, pre-activations, and every float around the
-// matrices unchanged — and they never load past the matrix (the guard page would fault).
-TEST_F(KernelSets, LongRowsInWholeLinesAtEveryOffset) {
+// The forward pass reads long rows in whole cache lines (aligned loads, a permute per chunk), and the
+// fused updates read and write a row of W and a row of M at the same offset within their lines (as
+// the network's arena keeps them) a line at a time in the rows' own frame. At every float offset,
+// with M at W's offset and at another one (the portable fallback), with skips that start and end
+// inside chunks, at the row's ends and across the last line, they give the portable kernels' bits —
+// weights, momenta, pre-activations, and every float around the matrices unchanged — and they never
+// load past the matrix or the input vectors (each ends within `pad` floats of a page that cannot be
+// read).
+TEST_F(KernelSets, WholeLineKernelsAtEveryOffset) {
   const Case shapes[] = {{256, 3, {}},        {257, 5, {}},         {271, 5, {255, 271}}, {300, 4, {17, 290}},
                          {512, 4, {0, 256}},  {777, 9, {245, 500}}, {1000, 2, {16, 984}}, {433, 1, {400, 433}},
                          {290, 6, {30, 31}},  {288, 4, {272, 288}}, {80, 7, {}},          {101, 5, {3, 50}},
-                         {96, 3, {81, 96}},   {97, 2, {0, 17}}};
+                         {96, 3, {81, 96}},   {97, 2, {0, 17}},     {5, 3, {}},           {16, 2, {}},
+                         {17, 4, {1, 16}},    {50, 49, {}},         {33, 3, {15, 18}}};
   std::vector<std::string> impls = {"portable"};  // the reference first
   for (const std::string& impl : available_kernels())
     if (impl != "portable") impls.push_back(impl);
   for (const Case& c : shapes) {
     const size_t n = static_cast<size_t>(c.in) * c.out;
-    GuardedBuffer wbuf(n + 64), mbuf(n + 64);
-    for (int pad = 0; pad < 16; ++pad) {
-      const int mpad = (pad * 7 + 3) % 16;  // W and M at different offsets within their lines
-      float* w = reinterpret_cast<float*>(wbuf.end()) - pad - n;
-      float* m = reinterpret_cast<float*>(mbuf.end()) - mpad - n;
-      const Data x(c, 100 + pad);
-      for (int kind = 0; kind < 3; ++kind) {
-        std::vector<float> wref, mref, accref;
-        for (const std::string& impl : impls) {
-          ASSERT_TRUE(set_kernels(impl));
-          std::fill(wbuf.first(), wbuf.first() + wbuf.floats(), 3.0f);
-          std::fill(mbuf.first(), mbuf.first() + mbuf.floats(), 5.0f);
-          std::copy(x.w.begin(), x.w.end(), w);
-          std::copy(x.m.begin(), x.m.end(), m);
-          std::vector<float> acc(c.out, -7.0f);
-          const MatrixView V{w, m, c.in, c.out};
-          if (kind == 0) preactivate_matrix(x.an.data(), V, acc.data(), c.skip);
-          if (kind == 1)
-            update_then_forward_matrix(V, x.a.data(), x.d.data(), 0.05f, 0.5f, x.an.data(), acc.data(), c.skip);
-          if (kind == 2)
-            update2_then_forward_matrix(V, x.a.data(), x.d.data(), x.d2.data(), 0.05f, 0.5f, x.an.data(), acc.data(),
-                                        c.skip);
-          std::vector<float> wall(wbuf.first(), wbuf.first() + wbuf.floats());
-          std::vector<float> mall(mbuf.first(), mbuf.first() + mbuf.floats());
-          if (impl == "portable") {
-            wref = wall, mref = mall, accref = acc;
-            continue;
+    GuardedBuffer wbuf(n + 64), mbuf(n + 64), abuf(c.in + 64), anbuf(c.in + 64);
+    for (int pad = 0; pad < 16; ++pad)
+      for (const int mpad : {pad, (pad * 7 + 3) % 16}) {
+        float* w = reinterpret_cast<float*>(wbuf.end()) - pad - n;
+        float* m = reinterpret_cast<float*>(mbuf.end()) - mpad - n;
+        float* a = reinterpret_cast<float*>(abuf.end()) - (pad + 5) % 16 - c.in;
+        float* an = reinterpret_cast<float*>(anbuf.end()) - (pad + 11) % 16 - c.in;
+        const Data x(c, 100 + pad);
+        std::copy(x.a.begin(), x.a.end(), a);
+        std::copy(x.an.begin(), x.an.end(), an);
+        for (int kind = 0; kind < 3; ++kind) {
+          std::vector<float> wref, mref, accref;
+          for (const std::string& impl : impls) {
+            ASSERT_TRUE(set_kernels(impl));
+            std::fill(wbuf.first(), wbuf.first() + wbuf.floats(), 3.0f);
+            std::fill(mbuf.first(), mbuf.first() + mbuf.floats(), 5.0f);
+            std::copy(x.w.begin(), x.w.end(), w);
+            std::copy(x.m.begin(), x.m.end(), m);
+            std::vector<float> acc(c.out, -7.0f);
+            const MatrixView V{w, m, c.in, c.out};
+            if (kind == 0) preactivate_matrix(an, V, acc.data(), c.skip);
+            if (kind == 1) update_then_forward_matrix(V, a, x.d.data(), 0.05f, 0.5f, an, acc.data(), c.skip);
+            if (kind == 2)
+              update2_then_forward_matrix(V, a, x.d.data(), x.d2.data(), 0.05f, 0.5f, an, acc.data(), c.skip);
+            std::vector<float> wall(wbuf.first(), wbuf.first() + wbuf.floats());
+            std::vector<float> mall(mbuf.first(), mbuf.first() + mbuf.floats());
+            if (impl == "portable") {
+              wref = wall, mref = mall, accref = acc;
+              continue;
+            }
+            const std::string what = impl + " kind " + std::to_string(kind) + " in=" + std::to_string(c.in) +
+                                     " out=" + std::to_string(c.out) + " pad=" + std::to_string(pad) +
+                                     " mpad=" + std::to_string(mpad);
+            EXPECT_EQ(std::memcmp(acc.data(), accref.data(), acc.size() * sizeof(float)), 0) << what;
+            EXPECT_EQ(std::memcmp(wall.data(), wref.data(), wall.size() * sizeof(float)), 0) << what;
+            EXPECT_EQ(std::memcmp(mall.data(), mref.data(), mall.size() * sizeof(float)), 0) << what;
           }
-          const std::string what = impl + " kind " + std::to_string(kind) + " in=" + std::to_string(c.in) +
-                                   " out=" + std::to_string(c.out) + " pad=" + std::to_string(pad);
-          EXPECT_EQ(std::memcmp(acc.data(), accref.data(), acc.size() * sizeof(float)), 0) << what;
-          EXPECT_EQ(std::memcmp(wall.data(), wref.data(), wall.size() * sizeof(float)), 0) << what;
-          EXPECT_EQ(std::memcmp(mall.data(), mref.data(), mall.size() * sizeof(float)), 0) << what;
         }
       }
-    }
   }
 }
 
