@@ -101,11 +101,14 @@ void BM_Kernel(benchmark::State& state) {
   const int kind = static_cast<int>(state.range(2));
   const size_t per = static_cast<size_t>(in) * out;
   const size_t count = (size_t(64) << 20) / 4 / per;
-  std::vector<float> w(per * count, 0.01f), m(per * count, 0.0f), a(in, 0.5f), an(in, 0.25f), d(out, 0.1f),
-      acc(out), err(in);
+  // Weights then momenta in one buffer, the momenta a whole number of cache lines after the weights,
+  // as in the network's arena (so each M row sits at its W row's offset within a line).
+  const size_t moff = (per * count + 15) / 16 * 16;
+  std::vector<float> wm(moff + per * count, 0.0f), a(in, 0.5f), an(in, 0.25f), d(out, 0.1f), acc(out), err(in);
+  std::fill(wm.begin(), wm.begin() + static_cast<std::ptrdiff_t>(per * count), 0.01f);
   for (auto _ : state) {
     for (size_t c = 0; c < count; ++c) {
-      pvm::MatrixView V{&w[c * per], &m[c * per], in, out};
+      pvm::MatrixView V{&wm[c * per], &wm[moff + c * per], in, out};
       if (kind == 0) pvm::update_then_forward_matrix(V, a.data(), d.data(), 1e-6f, 0.5f, an.data(), acc.data());
       else if (kind == 1) pvm::backprop_then_update_matrix(V, a.data(), d.data(), 1e-6f, 0.5f, err.data(), in - 1);
       else pvm::preactivate_matrix(an.data(), V, acc.data());
