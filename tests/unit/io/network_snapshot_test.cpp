@@ -231,6 +231,25 @@ TEST(NetworkSnapshot, CommittedFormatV1FixtureLoads) {
   EXPECT_EQ(ln.net->steps_done(), 110);
 }
 
+// A network loaded at step 40 of this file's run(), continued to 50, holds bit for bit what `at50`
+// (loaded at step 50 of the same run) holds.
+void expect_resumes_to(Network& from40, const Network& at50) {
+  run(from40, 40, 50);
+  EXPECT_EQ(from40.params(), at50.params());
+  EXPECT_EQ(from40.state(), at50.state());
+  EXPECT_EQ(from40.published_hidden(), at50.published_hidden());
+  EXPECT_EQ(from40.state_hash(), at50.state_hash());
+}
+
+// Loaded for inference only, `path` holds exactly the weights of `full` (loaded from it for training).
+LoadedNetwork expect_inference_only_weights(const std::string& path, const Network& full) {
+  LoadedNetwork lite = load_network(path, 1, NetworkOptions{.inference_only = true});
+  EXPECT_EQ(lite.net->params().size(), full.weight_count());
+  EXPECT_TRUE(lite.net->params().size() <= full.params().size() &&
+              std::equal(lite.net->params().begin(), lite.net->params().end(), full.params().begin()));
+  return lite;
+}
+
 // Two snapshots of one run written by the pvm of the "output-major" layout (commit 8e209b7) at
 // steps 40 and 50 (tiny, seed 5, this file's run()). Loaded now, step 40 continued to 50 with the
 // current code gives bit for bit the weights, momenta and state that the old code reached, both
@@ -253,15 +272,9 @@ TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
   const auto n2 = static_cast<std::ptrdiff_t>(2 * a.net->weight_count());  // the file's params
   EXPECT_NE(std::vector<float>(a.net->params().begin(), a.net->params().begin() + n2), std::vector<float>(p, p + n2))
       << "the layout did change";
-  run(*a.net, 40, 50);
-  EXPECT_EQ(a.net->params(), b.net->params());
-  EXPECT_EQ(a.net->state(), b.net->state());
-  EXPECT_EQ(a.net->published_hidden(), b.net->published_hidden());
-  EXPECT_EQ(a.net->state_hash(), b.net->state_hash());
+  expect_resumes_to(*a.net, *b.net);
   // Inference only: the weights, converted the same way.
-  LoadedNetwork lite = load_network(p50, 1, NetworkOptions{.inference_only = true});
-  ASSERT_EQ(lite.net->params().size(), b.net->weight_count());
-  EXPECT_TRUE(std::equal(lite.net->params().begin(), lite.net->params().end(), b.net->params().begin()));
+  expect_inference_only_weights(p50, *b.net);
 }
 
 // Two snapshots of one run written by the pvm of the "split-output-major" layout (commit 4a7c58c: the
@@ -287,14 +300,8 @@ TEST(NetworkSnapshot, SplitSnapshotsConvertAndResumeBitExactly) {
   EXPECT_TRUE(std::equal(p, p + n, q.begin()));
   EXPECT_TRUE(std::equal(p + n, p + 2 * n, q.begin() + static_cast<std::ptrdiff_t>(moff)));
   for (size_t i = n; i < moff; ++i) EXPECT_EQ(q[i], 0.0f);
-  run(*a.net, 40, 50);
-  EXPECT_EQ(a.net->params(), b.net->params());
-  EXPECT_EQ(a.net->state(), b.net->state());
-  EXPECT_EQ(a.net->published_hidden(), b.net->published_hidden());
-  EXPECT_EQ(a.net->state_hash(), b.net->state_hash());
-  LoadedNetwork lite = load_network(p50, 1, NetworkOptions{.inference_only = true});
-  ASSERT_EQ(lite.net->params().size(), n);
-  EXPECT_TRUE(std::equal(lite.net->params().begin(), lite.net->params().end(), b.net->params().begin()));
+  expect_resumes_to(*a.net, *b.net);
+  LoadedNetwork lite = expect_inference_only_weights(p50, *b.net);
   const std::string dir = test::temp_dir("split_resave");
   save_network(dir + "/again.pvm", *b.net);
   LoadedNetwork again = load_network(dir + "/again.pvm", 1);
