@@ -30,6 +30,29 @@ inline float reduce16(__m512 v) {
   return _mm_cvtss_f32(s1);
 }
 
+// The lane sums of sixteen rows reduced together: for each row the same additions, with the same
+// operands in the same order, as reduce16 (lanes k and k + 8, then k and k + 4 of those, then k and
+// k + 2, then 0 and 1), two rows at a time in one register; returns row r's sum in lane r.
+inline __m512 reduce16x16(const __m512* A) {
+  __m512 B[8], C[4], D[2];
+#pragma GCC unroll 8
+  for (int p = 0; p < 8; ++p)  // lanes 0-7: row 2p's s8, lanes 8-15: row 2p + 1's
+    B[p] = _mm512_add_ps(_mm512_shuffle_f32x4(A[2 * p], A[2 * p + 1], _MM_SHUFFLE(1, 0, 1, 0)),
+                         _mm512_shuffle_f32x4(A[2 * p], A[2 * p + 1], _MM_SHUFFLE(3, 2, 3, 2)));
+#pragma GCC unroll 4
+  for (int m = 0; m < 4; ++m)  // 128-bit lane q: row 4m + q's s4
+    C[m] = _mm512_add_ps(_mm512_shuffle_f32x4(B[2 * m], B[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                         _mm512_shuffle_f32x4(B[2 * m], B[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+#pragma GCC unroll 2
+  for (int h = 0; h < 2; ++h)  // 128-bit lane q: row 8h + q's s2, then row 8h + 4 + q's
+    D[h] = _mm512_add_ps(_mm512_shuffle_ps(C[2 * h], C[2 * h + 1], _MM_SHUFFLE(1, 0, 1, 0)),
+                         _mm512_shuffle_ps(C[2 * h], C[2 * h + 1], _MM_SHUFFLE(3, 2, 3, 2)));
+  // Lane 4q + t: row 4t + q's sum.
+  const __m512 E = _mm512_add_ps(_mm512_shuffle_ps(D[0], D[1], _MM_SHUFFLE(2, 0, 2, 0)),
+                                 _mm512_shuffle_ps(D[0], D[1], _MM_SHUFFLE(3, 1, 3, 1)));
+  return _mm512_permutexvar_ps(_mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15), E);
+}
+
 inline __mmask16 lane_mask(int lo, int hi) {
   return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
@@ -59,17 +82,43 @@ inline void chunks(int b, int e, F&& f) {
   if (i0 < e) f.template operator()<false>(i0, lane_mask(0, e - i0));
 }
 
-// Four rows at a time: four independent accumulation chains (and reductions) in flight. Each row's
-// own sums are exactly those of the one-row loop. While a group of four rows is read, the next group
-// (the 4 * in floats that follow it) is prefetched in memory order, a line per row per chunk: one
-// group ahead (about 11 KB for W0). Prefetching 4 KB ahead in each row instead, as the update streams
-// do, mostly fetched rows of the current group again (rows are only 2-4 KB apart): the frozen step of
-// paper_green_ball went from 52 % to 60 % of the read stream with this (one run, docs/performance.md).
+// The forward pass with unaligned loads, used for short rows (W1 and the readouts: 50-101 inputs),
+// which come from cache: what bounds them is the instructions per row, and four rows at a time spent a
+// third of theirs on the horizontal sums. Sixteen rows at a time share each input chunk's load and
+// reduce their lane sums together (reduce16x16: two shuffles and an add per row instead of nine
+// instructions). From L2, 98 x 50 and 75 x 50 matrices: x1.3-1.5 the four-row loop; frozen steps
+// x1.01-1.04, learning x1.01-1.04 (alternated in one process, docs/performance.md). The rows that
+// remain (out mod 16) go four at a time (four independent accumulation chains), then one at a time.
+// Each row's own sums are exactly those of the one-row loop. While a group of rows is read, the next
+// group (the rows that follow it) is prefetched in memory order, a line per row per chunk: one group
+// ahead. (Prefetching 4 KB ahead in each row instead, as the update streams do, mostly fetched rows of
+// the current group again when the long rows of W0 took this kernel: 52 % -> 60 % of the read stream
+// with the group prefetch.)
 void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
   const size_t in = static_cast<size_t>(W.in);
-  PrefetchCursor pf(also, (W.out / 4) * seg.chunks());  // spread over the chunks of the 4-row groups
+  const int n16 = W.out / 16;
+  // spread over the chunks of the 16- and 4-row groups
+  PrefetchCursor pf(also, (n16 + (W.out - 16 * n16) / 4) * seg.chunks());
   int j = 0;
+  for (; j < 16 * n16; j += 16) {
+    const float* w = W.w + static_cast<size_t>(j) * in;
+    const float* next = w + 16 * in;  // past the last group: the data that follows the matrix
+    __m512 s[16];
+#pragma GCC unroll 16
+    for (int r = 0; r < 16; ++r) s[r] = _mm512_setzero_ps();
+    for (int g = 0; g < seg.n; ++g)
+      chunks(seg.b[g], seg.e[g], [&]<bool F>(int i0, __mmask16 k) {
+        const __m512 x = ld<F>(a + i0, k);
+        pf.next();
+        const float* p = next + 16 * static_cast<size_t>(i0);
+#pragma GCC unroll 16
+        for (int r = 0; r < 16; ++r) _mm_prefetch(reinterpret_cast<const char*>(p + 16 * r), _MM_HINT_T0);
+#pragma GCC unroll 16
+        for (int r = 0; r < 16; ++r) s[r] = _mm512_add_ps(s[r], _mm512_mul_ps(x, ld<F>(w + r * in + i0, k)));
+      });
+    _mm512_storeu_ps(acc + j, reduce16x16(s));
+  }
   for (; j + 4 <= W.out; j += 4) {
     const float* w = W.w + static_cast<size_t>(j) * in;
     const float* next = w + 4 * in;  // past the last group: the data that follows the matrix

@@ -31,11 +31,14 @@ struct Case {
 };
 
 // Shapes: below one chunk, exactly one, odd multiples, the model's 50/99/400+ inputs; skips that start
-// and end inside, on and across chunk edges, at the row's start and at its end.
+// and end inside, on and across chunk edges, at the row's start and at its end. Output counts cover the
+// short-row kernel's groups of 16 rows with every kind of remainder (16, 32, 49 = 3 x 16 + 1,
+// 37 = 2 x 16 + 4 + 1, 35 = 2 x 16 + 3).
 std::vector<Case> cases() {
-  return {{1, 1, {}},          {5, 3, {}},          {16, 2, {}},         {17, 4, {}},        {50, 49, {}},
-          {99, 16, {}},        {433, 49, {}},       {64, 7, {3, 40}},    {100, 5, {16, 32}}, {100, 5, {0, 21}},
-          {100, 5, {37, 100}}, {735, 49, {300, 734}}, {50, 3, {49, 50}}};
+  return {{1, 1, {}},           {5, 3, {}},          {16, 2, {}},          {17, 4, {}},        {50, 49, {}},
+          {99, 16, {}},         {433, 49, {}},       {64, 7, {3, 40}},     {100, 5, {16, 32}}, {100, 5, {0, 21}},
+          {100, 5, {37, 100}},  {735, 49, {300, 734}}, {50, 3, {49, 50}},  {50, 37, {3, 40}},  {101, 35, {}},
+          {99, 32, {90, 99}},   {7, 20, {}}};
 }
 
 // Everything one kernel call reads and writes, so two implementations can be compared.
