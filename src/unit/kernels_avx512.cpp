@@ -20,6 +20,11 @@ namespace pvm::kernels {
 #if PVM_HAVE_AVX512
 namespace {
 
+// The fixed reduction tree of a row's 16 lane sums: lanes k and k + 8, then k and k + 4 of those, then k
+// and k + 2, then 0 and 1. Rotating the lanes (lane l holding what lane (l + r) mod 16 would) rotates
+// each level's partial sums the same way and only swaps the operands of some additions, which commute
+// bit for bit, so the result is the same: the kernels that work in a row's memory frame (input i in
+// lane (i + off) mod 16) reduce their lane sums as they are.
 inline float reduce16(__m512 v) {
   // Lanes k and k+8 (the shuffle brings the upper 256 bits down; no undefined-value intrinsics).
   const __m256 hi = _mm512_castps512_ps256(_mm512_shuffle_f32x4(v, v, _MM_SHUFFLE(3, 2, 3, 2)));
@@ -154,140 +159,86 @@ void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip
   }
 }
 
-// A row of W read in whole cache lines. Rows start at any float offset, so a 16-float chunk of a row
-// (inputs i0 .. i0 + 15 in lanes 0 .. 15) mostly straddles two 64-byte lines, and on Zen 5 such
-// split loads cost a quarter of a read stream from memory (a sum over 200 MB shifted by one float:
-// 63 % of the aligned one's GB/s). Here each line of the row is loaded once, aligned, and each chunk
-// is assembled from two consecutive lines with one two-source permute: the same chunk, lane for lane,
-// so the sums are bit for bit those of the unaligned kernel. Only lanes inside the row are ever
-// loaded (masked loads at its first and last line), and lanes outside the segment are zeroed, as the
-// unaligned kernel's masked loads do.
-struct AlignedRow {
-  const float* row;   // the row's first weight
-  const float* base;  // the row's start rounded down to a cache line
-  int off;            // the row's start within that line, in floats
-  int in;             // the row's length
-  __m512i idx;        // lane l takes element off + l of the two lines (cur, nxt)
-  __m512 cur;         // the line holding the current chunk's first element
+// The forward pass of long rows (W0: 677-2,600 inputs in the zoo), streamed from memory, one row at a
+// time in the row's own memory frame. Rows start at any float offset, so a 16-float chunk of a row
+// (inputs i0 .. i0 + 15) mostly straddles two 64-byte lines, and on Zen 5 such split loads cost a
+// quarter of a read stream from memory (a sum over 200 MB shifted by one float: 63 % of the aligned
+// one's GB/s). Here every line of the row is loaded whole and aligned, and the inputs are loaded at
+// the row's offset instead (from L1, where a split load is cheap), so input i sits in lane
+// (i + off) mod 16: each lane adds the same products in the same order as the unaligned kernel's lane
+// i mod 16, and the reduction tree gives the same bits for the rotated lanes (reduce16). The row is one forward stream through memory, and a line 4 KB
+// ahead of it is prefetched with each line read (the stream runs on across rows and into whatever
+// follows the matrix); the caller's PrefetchRange is spread a line or more per four lines read.
+// Frozen steps, 1 thread, alternated in one process against the kernel that came before it (four rows
+// at a time, each chunk assembled from two aligned lines with a two-source permute, the next group of
+// rows prefetched): paper_green_ball x1.09-1.14, reference x1.04-1.05, hidden 10 x1.05, 2 threads
+// x1.11; 2 KB ahead x1.03-1.06, 8 KB x1.00-1.09.
+constexpr int kFrameAheadFloats = 1024;
 
-  static __mmask16 lanes(int lo, int hi) {  // lanes [lo, hi) clipped to [0, 16)
-    lo = lo < 0 ? 0 : lo;
-    hi = hi > 16 ? 16 : hi;
-    return hi <= lo ? static_cast<__mmask16>(0) : lane_mask(lo, hi);
-  }
-  // Ready to read chunks from input index i0 (a multiple of 16) on.
-  void start(int n, int i0) {
-    off = static_cast<int>((reinterpret_cast<uintptr_t>(row) >> 2) & 15);
-    base = row - off;
-    in = n;
-    idx = _mm512_add_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-                           _mm512_set1_epi32(off));
-    // Line of element i0: positions off + (i - i0); only those of row elements are loaded.
-    cur = _mm512_maskz_load_ps(lanes(off - i0, off + n - i0), base + i0);
-  }
-  // The chunk of inputs i0 .. i0 + 15 under mask k (zero outside it); advances to the next line.
-  // kFast: the chunk is whole and the next line lies inside the row.
-  template <bool kFast>
-  __m512 chunk(int i0, __mmask16 k) {
-    const float* line = base + i0 + 16;
-    __m512 nxt, v;
-    if constexpr (kFast) {
-      nxt = _mm512_load_ps(line);
-      v = _mm512_permutex2var_ps(cur, idx, nxt);
-    } else {
-      // The next line holds elements i0 + 16 - off .. i0 + 31 - off: only those in the row are loaded.
-      nxt = _mm512_maskz_load_ps(lanes(0, in - (i0 + 16 - off)), line);
-      v = _mm512_maskz_permutex2var_ps(k, cur, idx, nxt);
-    }
-    cur = nxt;
-    return v;
-  }
-};
-
-// The chunks of inputs [b, e) of up to four rows (R of them) read through AlignedRow: the first and
-// last chunks masked, the chunks whose next line lies wholly inside every row (i0 + 32 <= in) plain.
-template <int R, class Step>
-inline void aligned_chunks(AlignedRow* rows, int b, int e, int in, Step&& step) {
-  if (b >= e) return;
-  int i0 = b & ~15;
-  for (int r = 0; r < R; ++r) rows[r].start(in, i0);
-  if (i0 < b || e - i0 < 16) {
-    step.template operator()<false>(i0, lane_mask(b - i0, e - i0 < 16 ? e - i0 : 16));
-    i0 += 16;
-  }
-  for (; i0 + 16 <= e && i0 + 32 <= in; i0 += 16) step.template operator()<true>(i0, static_cast<__mmask16>(0xFFFF));
-  for (; i0 + 16 <= e; i0 += 16) step.template operator()<false>(i0, static_cast<__mmask16>(0xFFFF));
-  if (i0 < e) step.template operator()<false>(i0, lane_mask(0, e - i0));
-}
-
-void preactivate_lines(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
-  const size_t in = static_cast<size_t>(W.in);
-  PrefetchCursor pf(also, (W.out / 4) * seg.chunks());  // spread over the chunks of the 4-row groups
-  AlignedRow r[4];
-  int j = 0;
-  for (; j + 4 <= W.out; j += 4) {
+  PrefetchCursor pf(also, static_cast<long>(W.out) * (seg.chunks() / 4 + 1));
+  const int in = W.in;
+  for (int j = 0; j < W.out; ++j) {
     const float* w = W.w + static_cast<size_t>(j) * in;
-    const float* next = w + 4 * in;  // past the last group: the data that follows the matrix
-    for (int q = 0; q < 4; ++q) r[q].row = w + q * in;
-    __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
-    for (int g = 0; g < seg.n; ++g)
-      aligned_chunks<4>(r, seg.b[g], seg.e[g], W.in, [&]<bool kFast>(int c0, __mmask16 k) {
-        const __m512 x = kFast ? _mm512_loadu_ps(a + c0) : _mm512_maskz_loadu_ps(k, a + c0);
-        pf.next();
-        // The next group of four rows, in memory order: 4 lines per chunk of this group.
-        const float* p = next + 4 * static_cast<size_t>(c0);
-        _mm_prefetch(reinterpret_cast<const char*>(p), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(p + 16), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(p + 32), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(p + 48), _MM_HINT_T0);
-        s0 = _mm512_add_ps(s0, _mm512_mul_ps(x, r[0].chunk<kFast>(c0, k)));
-        s1 = _mm512_add_ps(s1, _mm512_mul_ps(x, r[1].chunk<kFast>(c0, k)));
-        s2 = _mm512_add_ps(s2, _mm512_mul_ps(x, r[2].chunk<kFast>(c0, k)));
-        s3 = _mm512_add_ps(s3, _mm512_mul_ps(x, r[3].chunk<kFast>(c0, k)));
-      });
-    acc[j] = reduce16(s0);
-    acc[j + 1] = reduce16(s1);
-    acc[j + 2] = reduce16(s2);
-    acc[j + 3] = reduce16(s3);
-  }
-  for (; j < W.out; ++j) {
-    r[0].row = W.w + static_cast<size_t>(j) * in;
+    const int off = static_cast<int>((reinterpret_cast<uintptr_t>(w) >> 2) & 15);
+    const float* wb = w - off;  // the line holding the row's first weight
+    const float* ab = a - off;  // inputs at the row's offset: ab[p] pairs with wb[p]
     __m512 s = _mm512_setzero_ps();
-    for (int g = 0; g < seg.n; ++g)
-      aligned_chunks<1>(r, seg.b[g], seg.e[g], W.in, [&]<bool kFast>(int c0, __mmask16 k) {
-        const __m512 x = kFast ? _mm512_loadu_ps(a + c0) : _mm512_maskz_loadu_ps(k, a + c0);
-        s = _mm512_add_ps(s, _mm512_mul_ps(x, r[0].chunk<kFast>(c0, k)));
-      });
-    acc[j] = reduce16(s);
+    // A line at frame position p under mask k: only lanes inside the row's segment are loaded.
+    auto masked = [&](int p, __mmask16 k) {
+      s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, ab + p), _mm512_maskz_load_ps(k, wb + p)));
+    };
+    auto whole = [&](int p) {
+      _mm_prefetch(reinterpret_cast<const char*>(wb + p + kFrameAheadFloats), _MM_HINT_T0);
+      s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_loadu_ps(ab + p), _mm512_load_ps(wb + p)));
+    };
+    for (int g = 0; g < seg.n; ++g) {
+      // Positions [lo, hi) of the row's frame hold the segment's inputs.
+      const int lo = seg.b[g] + off, hi = seg.e[g] + off;
+      int p = lo & ~15;
+      if (p < lo || hi - p < 16) {
+        masked(p, lane_mask(lo - p, hi - p < 16 ? hi - p : 16));
+        p += 16;
+      }
+      for (; p + 64 <= hi; p += 64) {
+        whole(p);
+        whole(p + 16);
+        whole(p + 32);
+        whole(p + 48);
+        pf.next();
+      }
+      for (; p + 16 <= hi; p += 16) whole(p);
+      if (p < hi) masked(p, lane_mask(0, hi - p));
+    }
+    pf.next();
+    acc[j] = reduce16(s);  // the lane sums in frame order: see reduce16
   }
 }
 
-// Rows this long or longer are read in whole lines. In the step the long rows are W0's (677-1,274
-// inputs in the zoo), streamed from memory; the short ones (W1, readouts: 50-101 inputs) come from
-// cache, prefetched during the W0 pass, where the two loads of an unaligned chunk cost less than the
-// per-row setup and the permutes: from L2 the line-read kernel was 0.5-0.8x the unaligned one, from
-// memory 1.0x at 200 inputs and 1.03-1.12x at 401-777 (108-row matrices, alternated in one process).
-constexpr int kLineReadMinInputs = 256;
+// Rows this long or longer take the frame kernel. In the step the long rows are W0's, streamed from
+// memory; the short ones (W1, readouts: 50-101 inputs) come from cache, prefetched during the W0 pass,
+// where the sixteen-row kernel's shared input loads and reductions pay more than whole lines (a
+// short-row kernel in the rows' frame with masked lines was 0.38-0.40x the unaligned one from L2).
+constexpr int kFrameMinInputs = 256;
 
 void preactivate(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
-  if (W.in >= kLineReadMinInputs) preactivate_lines(a, W, acc, skip, also);
+  if (W.in >= kFrameMinInputs) preactivate_frame(a, W, acc, skip, also);
   else preactivate_unaligned(a, W, acc, skip, also);
 }
 
 // The fused updates in the rows' own memory frame, for a W row and an M row at the same offset within
 // their cache lines (the arena keeps them so: Network::build_layouts): each line of both is read and
 // written whole, with aligned 256-bit halves, and the inputs are loaded at the row's offset (from
-// L1), so input i sits in lane (i + off) mod 16 of every vector; the 16 lane sums are turned back to
-// lane i mod 16 once per row (a rotation by off) before the fixed reduction tree. Each lane sum adds
-// the same products in the same order as the portable kernel's, so the bits are the same.
+// L1), so input i sits in lane (i + off) mod 16 of every vector. Each lane sum adds the same products
+// in the same order as the portable kernel's lane i mod 16, and the reduction tree gives the same bits
+// for the rotated lanes (reduce16).
 template <class Op>
 inline void update_forward_frame(const MatrixView& W, const float* a_train, const float* a_new, float* acc,
                                  Skip skip, PrefetchRange also, Op&& op) {
   PrefetchCursor pf(also);  // four lines per row
   const Segments seg(W.in, skip);
   const int in = W.in;
-  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   for (int j = 0; j < W.out; ++j) {
     float* w = W.w + static_cast<size_t>(j) * in;
     const int off = static_cast<int>((reinterpret_cast<uintptr_t>(w) >> 2) & 15);
@@ -339,9 +290,7 @@ inline void update_forward_frame(const MatrixView& W, const float* a_train, cons
       if (p < hi) line(p, lane_mask(0, hi - p));
     }
     for (int q = 0; q < 4; ++q) pf.next();
-    const __m512 sm = _mm512_insertf32x8(_mm512_castps256_ps512(s0), s1, 1);
-    const __m512i rot = _mm512_and_si512(_mm512_add_epi32(lane, _mm512_set1_epi32(off)), _mm512_set1_epi32(15));
-    acc[j] = reduce16(_mm512_permutexvar_ps(rot, sm));
+    acc[j] = reduce16(_mm512_insertf32x8(_mm512_castps256_ps512(s0), s1, 1));  // frame order: see reduce16
   }
 }
 

@@ -183,9 +183,10 @@ class GuardedBuffer {
   void* mem_;
 };
 
-// The forward pass reads long rows in whole cache lines (aligned loads, a permute per chunk), and the
-// fused updates read and write a row of W and a row of M at the same offset within their lines (as
-// the network's arena keeps them) a line at a time in the rows' own frame. At every float offset,
+// The forward pass reads long rows in whole cache lines in the rows' own frame (aligned loads of W,
+// the inputs loaded at the row's offset, the lane sums rotated back), short rows sixteen at a time,
+// and the fused updates read and write a row of W and a row of M at the same offset within their
+// lines (as the network's arena keeps them) a line at a time in the rows' own frame. At every float offset,
 // with M at W's offset and at another one (the portable fallback), with skips that start and end
 // inside chunks, at the row's ends and across the last line, they give the portable kernels' bits —
 // weights, momenta, pre-activations, and every float around the matrices unchanged — and they never
@@ -196,7 +197,8 @@ TEST_F(KernelSets, WholeLineKernelsAtEveryOffset) {
                          {512, 4, {0, 256}},  {777, 9, {245, 500}}, {1000, 2, {16, 984}}, {433, 1, {400, 433}},
                          {290, 6, {30, 31}},  {288, 4, {272, 288}}, {80, 7, {}},          {101, 5, {3, 50}},
                          {96, 3, {81, 96}},   {97, 2, {0, 17}},     {5, 3, {}},           {16, 2, {}},
-                         {17, 4, {1, 16}},    {50, 49, {}},         {33, 3, {15, 18}}};
+                         {17, 4, {1, 16}},    {50, 49, {}},         {33, 3, {15, 18}},    {50, 37, {3, 40}},
+                         {99, 16, {90, 99}},  {2600, 3, {1000, 2590}}};
   std::vector<std::string> impls = {"portable"};  // the reference first
   for (const std::string& impl : available_kernels())
     if (impl != "portable") impls.push_back(impl);
