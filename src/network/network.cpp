@@ -426,10 +426,11 @@ void Network::forward_unit(int u, float* set) {
   }
 }
 
-// How much of the next unit's W0 a frozen visit prefetches during its last forward pass: 32 KiB
-// (paper_green_ball frozen, 1 thread: +4-11 % steps/s against none, alternated in one process; 16 or 64
-// KiB no better).
-constexpr size_t kNextW0PrefetchFloats = 8192;
+// How much of the next unit's W0 a frozen visit prefetches during its last forward pass: 8 KiB. (With
+// the four-row forward kernel 32 KiB paid most: +4-11 % steps/s against none. The frame kernel
+// prefetches 4 KB ahead of its own stream, and against 32 KiB, alternated in one process, 8 KiB gave
+// x1.01-1.03 frozen at 1 and 2 threads, 16 KiB x0.99-1.05, none x0.99-1.04, 64 KiB x0.97-0.98.)
+constexpr size_t kNextW0PrefetchFloats = 2048;
 
 void Network::train_and_forward(int u, const float* sig, const float* teach, float* a_train, float* a_new,
                                 bool fused, Scratch& s, int next_unit) {

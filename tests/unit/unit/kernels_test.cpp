@@ -247,7 +247,7 @@ TEST_F(KernelSets, WholeLineKernelsAtEveryOffset) {
 }
 
 // A prefetch range is spread over a kernel's steps: enough lines per step to cover it by the end of
-// the pass (the W1 pass of paper_green_ball: 32 KiB of the next W0 over 27 groups x 4 chunks), at
+// the pass (e.g. 32 KiB over the 27 groups x 4 chunks of a 108 x 50 matrix read four rows at a time), at
 // least one; a partial line counts as a line.
 TEST(PrefetchSpread, CoversTheRangeWithinThePass) {
   std::vector<float> buf(20000);
