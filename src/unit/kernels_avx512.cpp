@@ -62,6 +62,27 @@ inline __mmask16 lane_mask(int lo, int hi) {
   return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
 
+// The lines of a row's memory frame that hold positions [lo, hi) (a segment of the row's inputs, shifted
+// by the row's offset within its first line): edge(p, mask) for a first or last line the segment only
+// partly covers, whole(p) for the others, every4() after each run of four whole lines.
+template <class Edge, class Whole, class Every4>
+inline void frame_lines(int lo, int hi, Edge&& edge, Whole&& whole, Every4&& every4) {
+  int p = lo & ~15;
+  if (p < lo || hi - p < 16) {
+    edge(p, lane_mask(lo - p, hi - p < 16 ? hi - p : 16));
+    p += 16;
+  }
+  for (; p + 64 <= hi; p += 64) {
+    whole(p);
+    whole(p + 16);
+    whole(p + 32);
+    whole(p + 48);
+    every4();
+  }
+  for (; p + 16 <= hi; p += 16) whole(p);
+  if (p < hi) edge(p, lane_mask(0, hi - p));
+}
+
 // Loads and stores of a chunk: plain for full chunks (kFull), masked at segment edges.
 template <bool kFull>
 inline __m512 ld(const float* p, __mmask16 k) {
@@ -193,24 +214,7 @@ void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip ski
       _mm_prefetch(reinterpret_cast<const char*>(wb + p + kFrameAheadFloats), _MM_HINT_T0);
       s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_loadu_ps(ab + p), _mm512_load_ps(wb + p)));
     };
-    for (int g = 0; g < seg.n; ++g) {
-      // Positions [lo, hi) of the row's frame hold the segment's inputs.
-      const int lo = seg.b[g] + off, hi = seg.e[g] + off;
-      int p = lo & ~15;
-      if (p < lo || hi - p < 16) {
-        masked(p, lane_mask(lo - p, hi - p < 16 ? hi - p : 16));
-        p += 16;
-      }
-      for (; p + 64 <= hi; p += 64) {
-        whole(p);
-        whole(p + 16);
-        whole(p + 32);
-        whole(p + 48);
-        pf.next();
-      }
-      for (; p + 16 <= hi; p += 16) whole(p);
-      if (p < hi) masked(p, lane_mask(0, hi - p));
-    }
+    for (int g = 0; g < seg.n; ++g) frame_lines(seg.b[g] + off, seg.e[g] + off, masked, whole, [&] { pf.next(); });
     pf.next();
     acc[j] = reduce16(s);  // the lane sums in frame order: see reduce16
   }
@@ -273,22 +277,13 @@ inline void update_forward_frame(const MatrixView& W, const float* a_train, cons
       half.template operator()<false>(p, static_cast<__mmask8>(k), s0);
       half.template operator()<false>(p + 8, static_cast<__mmask8>(k >> 8), s1);
     };
-    for (int g = 0; g < seg.n; ++g) {
-      // Positions [lo, hi) of the row's frame hold the segment's inputs.
-      const int lo = seg.b[g] + off, hi = seg.e[g] + off;
-      int p = lo & ~15;
-      if (p < lo || hi - p < 16) {
-        line(p, lane_mask(lo - p, hi - p < 16 ? hi - p : 16));
-        p += 16;
-      }
-      for (; p + 16 <= hi; p += 16) {
-        __builtin_prefetch(wb + p + 1024, 1, 0);
-        __builtin_prefetch(mb + p + 1024, 1, 0);
-        half.template operator()<true>(p, 0xFF, s0);
-        half.template operator()<true>(p + 8, 0xFF, s1);
-      }
-      if (p < hi) line(p, lane_mask(0, hi - p));
-    }
+    auto whole = [&](int p) {
+      __builtin_prefetch(wb + p + 1024, 1, 0);
+      __builtin_prefetch(mb + p + 1024, 1, 0);
+      half.template operator()<true>(p, 0xFF, s0);
+      half.template operator()<true>(p + 8, 0xFF, s1);
+    };
+    for (int g = 0; g < seg.n; ++g) frame_lines(seg.b[g] + off, seg.e[g] + off, line, whole, [] {});
     for (int q = 0; q < 4; ++q) pf.next();
     acc[j] = reduce16(_mm512_insertf32x8(_mm512_castps256_ps512(s0), s1, 1));  // frame order: see reduce16
   }
