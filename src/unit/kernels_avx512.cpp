@@ -189,7 +189,11 @@ void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip
 // (i + off) mod 16: each lane adds the same products in the same order as the unaligned kernel's lane
 // i mod 16, and the reduction tree gives the same bits for the rotated lanes (reduce16). The row is one forward stream through memory, and a line 4 KB
 // ahead of it is prefetched with each line read (the stream runs on across rows and into whatever
-// follows the matrix); the caller's PrefetchRange is spread a line or more per four lines read.
+// follows the matrix). The caller's PrefetchRange (W1 and the readout, the next unit's state) goes in
+// bursts at the end of each row, of at most 16 lines (more bursts, spread over the row, when there
+// is more): against a line or more per four lines read, frozen x1.01-1.04 paper_green_ball and
+// reference, x1.04-1.05 at 2 threads, x0.99 hidden 10 (alternated in one process; one burst of all of
+// a row's share at its end: x1.01-1.06, x1.07-1.13 at 2 threads, but x0.98-0.99 and x0.94 hidden 10).
 // Frozen steps, 1 thread, alternated in one process against the kernel that came before it (four rows
 // at a time, each chunk assembled from two aligned lines with a two-source permute, the next group of
 // rows prefetched): paper_green_ball x1.09-1.14, reference x1.04-1.05, hidden 10 x1.05, 2 threads
@@ -198,9 +202,13 @@ constexpr int kFrameAheadFloats = 1024;
 
 void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
   const Segments seg(W.in, skip);
-  PrefetchCursor pf(also, static_cast<long>(W.out) * (seg.chunks() / 4 + 1));
+  const int bursts = (prefetch_lines_per_step(also, W.out) + 15) / 16;  // per row
+  const long gap = std::max(1L, seg.chunks() / 4 / bursts);  // runs of four whole lines between bursts
+  PrefetchCursor pf(also, static_cast<long>(W.out) * bursts);
   const int in = W.in;
   for (int j = 0; j < W.out; ++j) {
+    long until = gap;
+    int done = 0;
     const float* w = W.w + static_cast<size_t>(j) * in;
     const int off = static_cast<int>((reinterpret_cast<uintptr_t>(w) >> 2) & 15);
     const float* wb = w - off;  // the line holding the row's first weight
@@ -214,8 +222,14 @@ void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip ski
       _mm_prefetch(reinterpret_cast<const char*>(wb + p + kFrameAheadFloats), _MM_HINT_T0);
       s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_loadu_ps(ab + p), _mm512_load_ps(wb + p)));
     };
-    for (int g = 0; g < seg.n; ++g) frame_lines(seg.b[g] + off, seg.e[g] + off, masked, whole, [&] { pf.next(); });
-    pf.next();
+    auto every4 = [&] {
+      if (--until == 0) {
+        until = gap;
+        if (done < bursts - 1) pf.next(), ++done;
+      }
+    };
+    for (int g = 0; g < seg.n; ++g) frame_lines(seg.b[g] + off, seg.e[g] + off, masked, whole, every4);
+    for (; done < bursts; ++done) pf.next();
     acc[j] = reduce16(s);  // the lane sums in frame order: see reduce16
   }
 }
