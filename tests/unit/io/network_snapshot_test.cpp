@@ -250,6 +250,16 @@ LoadedNetwork expect_inference_only_weights(const std::string& path, const Netwo
   return lite;
 }
 
+// The two committed snapshots of one old run, at steps 40 and 50 (`stem`_40.pvm, `stem`_50.pvm), loaded
+// for training (with 2 and 1 threads), written in `layout`.
+void load_old_run(const std::string& stem, const std::string& layout, LoadedNetwork& a, LoadedNetwork& b) {
+  a = load_network(test::source_path("tests/fixtures/" + stem + "_40.pvm"), 2);
+  b = load_network(test::source_path("tests/fixtures/" + stem + "_50.pvm"), 1);
+  EXPECT_EQ(a.meta["param_layout"], layout);
+  ASSERT_EQ(a.net->steps_done(), 40);
+  ASSERT_EQ(b.net->steps_done(), 50);
+}
+
 // Two snapshots of one run written by the pvm of the "output-major" layout (commit 8e209b7) at
 // steps 40 and 50 (tiny, seed 5, this file's run()). Loaded now, step 40 continued to 50 with the
 // current code gives bit for bit the weights, momenta and state that the old code reached, both
@@ -257,11 +267,8 @@ LoadedNetwork expect_inference_only_weights(const std::string& path, const Netwo
 TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
   const std::string p40 = test::source_path("tests/fixtures/tiny_output_major_40.pvm");
   const std::string p50 = test::source_path("tests/fixtures/tiny_output_major_50.pvm");
-  LoadedNetwork a = load_network(p40, 2);
-  LoadedNetwork b = load_network(p50, 1);
-  EXPECT_EQ(a.meta["param_layout"], "output-major");
-  ASSERT_EQ(a.net->steps_done(), 40);
-  ASSERT_EQ(b.net->steps_done(), 50);
+  LoadedNetwork a, b;
+  ASSERT_NO_FATAL_FAILURE(load_old_run("tiny_output_major", "output-major", a, b));
   // Value for value: every matrix of the file is where the network keeps it now.
   const SnapshotContents raw = read_snapshot_file(p40);
   const float* p = raw.get("params").f32();
@@ -285,11 +292,8 @@ TEST(NetworkSnapshot, OutputMajorSnapshotsConvertAndResumeBitExactly) {
 TEST(NetworkSnapshot, SplitSnapshotsConvertAndResumeBitExactly) {
   const std::string p40 = test::source_path("tests/fixtures/tiny_split_40.pvm");
   const std::string p50 = test::source_path("tests/fixtures/tiny_split_50.pvm");
-  LoadedNetwork a = load_network(p40, 2);
-  LoadedNetwork b = load_network(p50, 1);
-  EXPECT_EQ(a.meta["param_layout"], "split-output-major");
-  ASSERT_EQ(a.net->steps_done(), 40);
-  ASSERT_EQ(b.net->steps_done(), 50);
+  LoadedNetwork a, b;
+  ASSERT_NO_FATAL_FAILURE(load_old_run("tiny_split", "split-output-major", a, b));
   const size_t n = a.net->weight_count(), moff = a.net->momentum_offset();
   ASSERT_NE(n, moff);
   const SnapshotContents raw = read_snapshot_file(p40);
