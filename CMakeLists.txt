@@ -58,10 +58,13 @@ pvm_area(unit pvm_topology)
 # default floating-point environment never traps). See activation_derivative in unit_math.h.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/unit/unit_math.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 pvm_area(network pvm_unit Threads::Threads PkgConfig::XXHASH)
+# Speed against the memory roofline (streams, step runs, bytes, resident memory): the network alone, so
+# that bench/ programs are processes that hold nothing but the network (their peak RSS is the model's).
+pvm_area(speed pvm_network)
 pvm_area(io pvm_network ${OpenCV_LIBS} PkgConfig::LIBZIP)
 target_include_directories(pvm_io PUBLIC ${OpenCV_INCLUDE_DIRS})
 pvm_area(track pvm_io)
-pvm_area(bench pvm_track)
+pvm_area(bench pvm_track pvm_speed)
 pvm_area(train pvm_bench)
 
 file(GLOB app_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/pvm/*.cpp)
@@ -112,7 +115,9 @@ if(benchmark_FOUND)
   foreach(b ${bench_srcs})
     get_filename_component(bn ${b} NAME_WE)
     add_executable(${bn} ${b})
-    target_link_libraries(${bn} PRIVATE pvm_train benchmark::benchmark)
+    # Only the network and the speed measurement: no video decoding or tracking libraries mapped, so
+    # the whole process's peak RSS is the model's (BM_Memory).
+    target_link_libraries(${bn} PRIVATE pvm_speed benchmark::benchmark)
     target_compile_definitions(${bn} PRIVATE PVM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   endforeach()
 endif()

@@ -2,7 +2,8 @@
 // state of a long run), frozen (forward passes and features only) and inference-only (frozen, no
 // momenta in memory), at 1 and 2 threads, for the models of the README; the memory streams they are
 // compared with; the fraction of that roofline measured in alternating rounds (BM_Fraction); single
-// kernels. PVM_KERNELS=portable|avx512 picks the kernels. Run: build/bench_step [--benchmark_filter=...]
+// kernels; the whole process's peak RSS against each model's state (BM_Memory).
+// PVM_KERNELS=portable|avx512 picks the kernels. Run: build/bench_step [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -57,6 +58,42 @@ void BM_Step(benchmark::State& state) {
   state.SetLabel(model + (learning ? " learning" : inference_only ? " inference-only" : " frozen") +
                  " threads=" + std::to_string(threads) + " " + pvm::kernels_name());
 }
+
+// Peak resident memory of this whole process against the model's state (issue 4's RSS target). This
+// program links only the network and the speed measurement (no video decoding, no OpenCV), and this
+// benchmark is registered first, so the process holds the runtime libraries, the benchmark library and
+// the network: the peak RSS from the network's construction through a few steps at 2 threads (learning
+// state: weights and momenta; arg 1 = 1: inference-only, weights only), over pvm::state_bytes.
+void BM_Memory(benchmark::State& state) {
+  const bool inference_only = state.range(1) == 1;
+  pvm::ModelSpec spec = model_spec(static_cast<int>(state.range(0)));
+  double base = 0, peak = 0, bytes = 0;
+  bool reset = false;
+  for (auto _ : state) {
+    reset = pvm::reset_peak_rss();
+    base = static_cast<double>(pvm::current_rss_bytes());
+    pvm::Network net(spec, 1, 2, pvm::NetworkOptions{.inference_only = inference_only});
+    pvm::set_speed_learning(net, !inference_only);
+    const size_t n = static_cast<size_t>(spec.input_size()) * spec.input_size() * spec.input_channels;
+    std::vector<uint8_t> frame(n);
+    std::mt19937 rng(3);
+    for (auto& v : frame) v = static_cast<uint8_t>(rng() & 255);
+    for (int i = 0; i < 4; ++i) net.step(frame.data());
+    bytes = static_cast<double>(pvm::state_bytes(net));
+    peak = static_cast<double>(pvm::peak_rss_bytes());
+  }
+  if (!reset || peak <= 0) {
+    state.SkipWithError("no /proc/self/clear_refs or VmHWM here: peak RSS cannot be measured");
+    return;
+  }
+  state.counters["state_MB"] = bytes / 1e6;
+  state.counters["process_before_MB"] = base / 1e6;
+  state.counters["process_peak_MB"] = peak / 1e6;
+  state.counters["peak_over_state"] = peak / bytes;
+  state.counters["added_over_state"] = (peak - base) / bytes;
+  state.SetLabel(spec.name + (inference_only ? " inference-only" : " learning") + " threads=2");
+}
+BENCHMARK(BM_Memory)->ArgNames({"model", "inference_only"})->ArgsProduct({{0, 1, 3}, {0, 1}})->Iterations(1);
 
 // The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write) and a read-modify-write
 // stream like the momentum update (w += m = s·m + t·a, 16 bytes per element: read and write two

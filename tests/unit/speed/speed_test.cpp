@@ -1,9 +1,15 @@
-// The speed measurement's arithmetic: the paired fraction by hand, the stream sampler's figures, and a
-// paired measurement of the tiny model whose figures agree with each other and the byte formula.
+// The speed measurement's arithmetic: the paired fraction by hand, the stream sampler's figures, a
+// paired measurement of the tiny model whose figures agree with each other and the byte formula, and the
+// resident-memory probes (peak RSS follows touched memory; this area maps no OpenCV, so the bench/
+// programs built on it measure the model's own memory).
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
 #include <stdexcept>
 
 #include "pvm/speed.h"
@@ -78,6 +84,41 @@ TEST(MeasurePaired, TinyModelRoundsAndStreamsAgree) {
     for (double g : p.round_gb_per_s) found |= std::fabs(g - p.steps.gb_per_s) <= 1e-12 * g;
     EXPECT_TRUE(found);
   }
+}
+
+TEST(PeakRss, FollowsTouchedMemoryAndResets) {
+  ASSERT_TRUE(reset_peak_rss()) << "/proc/self/clear_refs not writable";
+  const int64_t base = current_rss_bytes();
+  ASSERT_GT(base, 0);
+  EXPECT_LE(peak_rss_bytes() - base, int64_t(4) << 20);  // the reset brought the peak down to about now
+  {
+    const size_t bytes = size_t(64) << 20;
+    std::vector<char> big(bytes);
+    std::memset(big.data(), 1, bytes);  // touched: resident
+    const int64_t peak = peak_rss_bytes();
+    EXPECT_GE(peak - base, int64_t(63) << 20);
+    EXPECT_LE(peak - base, int64_t(72) << 20);
+    EXPECT_GE(current_rss_bytes() - base, int64_t(63) << 20);
+  }
+  // Freed (returned to the system: a block this large is its own mapping), then reset: the peak is
+  // back near the base.
+  ASSERT_TRUE(reset_peak_rss());
+  EXPECT_LE(peak_rss_bytes() - base, int64_t(8) << 20);
+}
+
+TEST(PeakRss, NoVideoLibrariesInTheSpeedArea) {
+  // bench_step's BM_Memory reports the whole process's peak RSS as the model's; that holds only while
+  // the speed area (and so this test program) links no OpenCV or FFmpeg.
+  std::ifstream maps("/proc/self/maps");
+  ASSERT_TRUE(maps);
+  std::string line;
+  int mapped = 0;
+  while (std::getline(maps, line)) {
+    ++mapped;
+    EXPECT_EQ(line.find("libopencv"), std::string::npos) << line;
+    EXPECT_EQ(line.find("libavcodec"), std::string::npos) << line;
+  }
+  EXPECT_GT(mapped, 0);
 }
 
 }  // namespace
