@@ -328,10 +328,14 @@ void Network::gather_signal(int u, const uint8_t* frame, const float* pub_in, fl
     const int b = spec_.input_block_size;
     const int ch = topo_.input_channels;
     const int side = topo_.input_size;
-    int k = 0;
+    // Row by row, the frame bytes and the signal declared apart (__restrict) so that the conversion
+    // vectorises (a uint8_t may alias anything, which kept it scalar): x1.02-1.03 frozen together with
+    // the branch-free all_finite.
+    const int w = b * ch;
     for (int r = 0; r < b; ++r) {
-      const uint8_t* row = frame + (static_cast<size_t>(ut.tile_row + r) * side + ut.tile_col) * ch;
-      for (int c = 0; c < b * ch; ++c) sig[k++] = static_cast<float>(row[c]) / 255.0f;
+      const uint8_t* __restrict row = frame + (static_cast<size_t>(ut.tile_row + r) * side + ut.tile_col) * ch;
+      float* __restrict out = sig + static_cast<size_t>(r) * w;
+      for (int c = 0; c < w; ++c) out[c] = static_cast<float>(row[c]) / 255.0f;
     }
   } else {
     int k = 0;

@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 
 #include "unit/kernels.h"
 
@@ -126,10 +128,15 @@ void delta_from_target(const float* __restrict y, const float* __restrict target
 }
 
 bool all_finite(const float* v, int n) {
+  // A float is finite unless its exponent bits are all ones (inf, NaN). No early exit: the loop
+  // vectorises, and the vectors are short (a unit's hidden, prediction, readout).
+  uint32_t bad = 0;
   for (int j = 0; j < n; ++j) {
-    if (!std::isfinite(v[j])) return false;
+    uint32_t b;
+    std::memcpy(&b, v + j, sizeof b);
+    bad |= static_cast<uint32_t>((b & 0x7f800000u) == 0x7f800000u);
   }
-  return true;
+  return bad == 0;
 }
 
 }  // namespace pvm

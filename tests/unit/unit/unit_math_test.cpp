@@ -2,6 +2,7 @@
 // kernels and on the double reference.
 #include <gtest/gtest.h>
 
+#include <cfloat>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -179,6 +180,30 @@ TEST(Kernels, NonFiniteDetected) {
   EXPECT_FALSE(all_finite(v, 4));
   v[2] = INFINITY;
   EXPECT_FALSE(all_finite(v, 4));
+}
+
+TEST(Kernels, NonFiniteDetectedAtEveryPositionOfLongVectors) {
+  // all_finite runs branch-free over the whole vector (it vectorises): every position of vectors longer
+  // than a register, each kind of non-finite value, and the extremes of the finite ones.
+  const float bad[] = {std::nanf(""), -std::nanf(""), INFINITY, -INFINITY};
+  const float edge[] = {FLT_MAX, -FLT_MAX, FLT_MIN, FLT_TRUE_MIN, -0.0f};
+  for (int n : {1, 7, 16, 49, 75, 196}) {
+    std::vector<float> v(static_cast<size_t>(n), 0.5f);
+    EXPECT_TRUE(all_finite(v.data(), n));
+    EXPECT_TRUE(all_finite(v.data(), 0));
+    for (int i = 0; i < n; ++i) {
+      for (float b : bad) {
+        v[i] = b;
+        EXPECT_FALSE(all_finite(v.data(), n)) << "n " << n << " at " << i;
+        EXPECT_EQ(all_finite(v.data(), i), true) << "the bad value is past the first " << i;
+      }
+      for (float e : edge) {
+        v[i] = e;
+        EXPECT_TRUE(all_finite(v.data(), n)) << "n " << n << " at " << i << ": " << e;
+      }
+      v[i] = 0.5f;
+    }
+  }
 }
 
 }  // namespace
