@@ -270,7 +270,16 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     }
     J["models"].push_back(jm);
   }
-  std::cout << fmt::format("\nprocess peak RSS {:.1f} MB\n", peak_rss_bytes() / 1e6);
+  // The whole process: the `pvm` executable maps OpenCV, FFmpeg and the rest of its libraries at start,
+  // whatever the subcommand; bench/bench_step (the network only) measures the model's own process.
+  const RssParts parts = current_rss_parts();
+  std::cout << fmt::format("\nprocess peak RSS {:.1f} MB; resident now {:.1f} MB private, {:.1f} MB of the "
+                           "executable and its shared libraries (bench_step's BM_Memory: a process that holds "
+                           "only the network)\n",
+                           peak_rss_bytes() / 1e6, parts.anon_bytes / 1e6, parts.file_bytes / 1e6);
+  J["process_peak_rss_bytes"] = peak_rss_bytes();
+  J["process_rss_anon_bytes"] = parts.anon_bytes;
+  J["process_rss_file_bytes"] = parts.file_bytes;
   if (!o.json_out.empty()) {
     std::ofstream f(o.json_out);
     f << J.dump(2) << "\n";

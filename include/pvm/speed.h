@@ -86,6 +86,13 @@ void set_speed_learning(Network& net, bool learning);
 int64_t peak_rss_bytes();
 // Current resident set size (VmRSS), in bytes; 0 if unknown.
 int64_t current_rss_bytes();
+// What this process's resident memory is made of now (/proc/self/status): private anonymous pages
+// (heap, the network) and pages of mapped files (the executable and its shared libraries); 0 if unknown.
+struct RssParts {
+  int64_t anon_bytes = 0;  // RssAnon
+  int64_t file_bytes = 0;  // RssFile
+};
+RssParts current_rss_parts();
 // Resets the peak to the current RSS (Linux /proc/self/clear_refs); false if not possible.
 bool reset_peak_rss();
 

@@ -238,6 +238,8 @@ int64_t status_kib(const char* key) {
 int64_t peak_rss_bytes() { return status_kib("VmHWM") * 1024; }
 int64_t current_rss_bytes() { return status_kib("VmRSS") * 1024; }
 
+RssParts current_rss_parts() { return RssParts{status_kib("RssAnon") * 1024, status_kib("RssFile") * 1024}; }
+
 bool reset_peak_rss() {
   std::ofstream f("/proc/self/clear_refs");
   if (!f) return false;

@@ -63,6 +63,14 @@ TEST(SpeedCli, MeasuresTinyAgainstTheRoofline) {
   }
   // The network's state: params (weights + momenta) + unit state + published vectors, in bytes.
   EXPECT_GT(m["state_bytes"].get<double>(), params * 8);
+  // The whole process: its peak holds at least what is resident at the end, private and file pages
+  // (the pvm executable maps its shared libraries: several MB of file pages).
+  const double peak = j["process_peak_rss_bytes"], anon = j["process_rss_anon_bytes"],
+               file = j["process_rss_file_bytes"];
+  EXPECT_GT(anon, 1e6);
+  EXPECT_GT(file, 1e6);
+  EXPECT_GE(peak + 1e6, anon + file);
+  EXPECT_NE(out.find("of the executable and its shared libraries"), std::string::npos) << out;
   // Thread scaling, and what the 2-thread stream allowed: ratio / fraction of the 2-thread roofline.
   const auto& ts = m["thread_scaling"];
   const double lr = m["runs"][1]["learning_steps_per_s"].get<double>() / m["runs"][0]["learning_steps_per_s"].get<double>();

@@ -99,6 +99,11 @@ TEST(PeakRss, FollowsTouchedMemoryAndResets) {
     EXPECT_GE(peak - base, int64_t(63) << 20);
     EXPECT_LE(peak - base, int64_t(72) << 20);
     EXPECT_GE(current_rss_bytes() - base, int64_t(63) << 20);
+    // Private pages: the vector's are anonymous; the test program's code is file pages.
+    const RssParts parts = current_rss_parts();
+    EXPECT_GE(parts.anon_bytes, int64_t(63) << 20);
+    EXPECT_GT(parts.file_bytes, 0);
+    EXPECT_LE(parts.anon_bytes + parts.file_bytes, current_rss_bytes() + (int64_t(1) << 20));
   }
   // Freed (returned to the system: a block this large is its own mapping), then reset: the peak is
   // back near the base.
