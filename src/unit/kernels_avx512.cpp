@@ -120,9 +120,10 @@ inline void chunks(int b, int e, F&& f) {
 // ahead. (Prefetching 4 KB ahead in each row instead, as the update streams do, mostly fetched rows of
 // the current group again when the long rows of W0 took this kernel: 52 % -> 60 % of the read stream
 // with the group prefetch.)
-void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
-  const Segments seg(W.in, skip);
-  const size_t in = static_cast<size_t>(W.in);
+template <int kIn>
+void preactivate_unaligned_t(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+  const Segments seg = kIn ? Segments(kIn, Skip{}) : Segments(W.in, skip);
+  const size_t in = static_cast<size_t>(kIn ? kIn : W.in);
   const int n16 = W.out / 16;
   // spread over the chunks of the 16- and 4-row groups
   PrefetchCursor pf(also, (n16 + (W.out - 16 * n16) / 4) * seg.chunks());
@@ -178,6 +179,29 @@ void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip
       });
     acc[j] = reduce16(s);
   }
+}
+
+// The row lengths of the zoo's short matrices (W1 and the readouts: H + 1 and 2H + 1 inputs for H = 25,
+// 49, 100) get their own compiled copy of the kernel: with the row length a constant, each of the 16
+// rows' loads is one base register plus a fixed displacement, where a run-time length needs 16 row
+// pointers, more than there are registers (they were kept in vector registers and on the stack, and
+// moved back for each load), and the chunk loop unrolls. Same operations in the same order, so the
+// same bits. From L2: 75 x 50 and 98 x 50 matrices x1.15-1.19, 196 x 50 x1.11, 99 and 101 inputs
+// x1.03-1.09; frozen steps x1.01-1.07 paper_green_ball, x1.02-1.04 reference, x0.98-1.01 hidden 10,
+// x1.04 at 2 threads; learning x1.00-1.02 (alternated in one process).
+void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
+  if (skip.end <= skip.begin) {
+    switch (W.in) {
+      case 26: return preactivate_unaligned_t<26>(a, W, acc, skip, also);
+      case 50: return preactivate_unaligned_t<50>(a, W, acc, skip, also);
+      case 51: return preactivate_unaligned_t<51>(a, W, acc, skip, also);
+      case 99: return preactivate_unaligned_t<99>(a, W, acc, skip, also);
+      case 101: return preactivate_unaligned_t<101>(a, W, acc, skip, also);
+      case 201: return preactivate_unaligned_t<201>(a, W, acc, skip, also);
+      default: break;
+    }
+  }
+  preactivate_unaligned_t<0>(a, W, acc, skip, also);
 }
 
 // The forward pass of long rows (W0: 677-2,600 inputs in the zoo), streamed from memory, one row at a
