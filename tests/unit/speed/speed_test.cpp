@@ -8,9 +8,9 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
-#include <stdexcept>
 
 #include "pvm/speed.h"
 #include "test_support.h"
