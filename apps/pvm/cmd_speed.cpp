@@ -10,6 +10,8 @@
 #include <sstream>
 #include <thread>
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -26,7 +28,8 @@ namespace {
 
 struct SpeedOptions {
   std::vector<std::string> models;
-  int hidden = 0;  // override hidden_block_size (0 = the spec's)
+  int hidden = 0;  // override hidden_block_size (when hidden_given)
+  bool hidden_given = false;
   std::vector<int> threads;
   double seconds = 0.25;
   int repeats = 12;
@@ -61,6 +64,13 @@ std::string resolve_model(const std::string& arg, const std::string& exe_dir) {
 
 int run_speed(SpeedOptions o, const std::string& exe_dir) {
   if (o.seconds <= 0 || o.repeats < 1) throw UsageError("--seconds must be > 0 and --repeats >= 1");
+  if (!o.json_out.empty()) {
+    // Checked before minutes of measuring: the folder the file goes in must exist and be writable.
+    const fs::path dir = fs::path(o.json_out).parent_path().empty() ? fs::path(".") : fs::path(o.json_out).parent_path();
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0 || fs::is_directory(o.json_out, ec))
+      throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+  }
   if (!o.kernels.empty() && !set_kernels(o.kernels)) {
     std::string av;
     for (const auto& k : available_kernels()) av += (av.empty() ? "" : ", ") + k;
@@ -77,8 +87,13 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   std::vector<ModelSpec> specs;
   for (const auto& m : o.models) {
     ModelSpec s = load_spec(resolve_model(m, exe_dir));
-    if (o.hidden > 0) {
+    if (o.hidden_given) {
       s.hidden_block_size = o.hidden;
+      try {
+        validate(s);  // the override is checked as the key would be in the file
+      } catch (const SpecError& e) {
+        throw UsageError(fmt::format("--hidden {}: {}", o.hidden, e.what()));
+      }
       s.name += fmt::format("_h{}", o.hidden * o.hidden);
     }
     specs.push_back(s);
@@ -281,9 +296,21 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   J["process_rss_anon_bytes"] = parts.anon_bytes;
   J["process_rss_file_bytes"] = parts.file_bytes;
   if (!o.json_out.empty()) {
-    std::ofstream f(o.json_out);
-    f << J.dump(2) << "\n";
-    if (!f) throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+    // Whole or not at all: written beside the target, then renamed over it.
+    const std::string tmp = o.json_out + ".tmp";
+    bool ok = false;
+    {
+      std::ofstream f(tmp);
+      f << J.dump(2) << "\n";
+      f.close();
+      ok = static_cast<bool>(f);
+    }
+    std::error_code ec;
+    if (ok) fs::rename(tmp, o.json_out, ec);
+    if (!ok || ec) {
+      fs::remove(tmp, ec);
+      throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+    }
   }
   return 0;
 }
@@ -297,7 +324,8 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
                                  "stream bandwidths, steps/s learning / frozen / inference-only, fraction of the "
                                  "roofline, thread scaling, memory (docs/performance.md)");
   sub->add_option("--model", o->models, "model spec or model_zoo name; repeatable (default paper_green_ball)");
-  sub->add_option("--hidden", o->hidden, "override hidden_block_size (e.g. 10: a model about 4x paper_green_ball)");
+  auto* hidden = sub->add_option("--hidden", o->hidden,
+                                 "override hidden_block_size (e.g. 10: a model about 4x paper_green_ball)");
   sub->add_option("--threads", o->threads, "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
       ->delimiter(',');
   sub->add_option("--seconds", o->seconds,
@@ -310,7 +338,8 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
                 "also time each phase of a unit's visit (input, readout/W1 training, W0 pass, after W0, publish) "
                 "at the first thread count, learning and frozen");
   sub->add_option("--json", o->json_out, "also write the figures as JSON to this file");
-  out.push_back({sub, [o] {
+  out.push_back({sub, [o, hidden] {
+                   o->hidden_given = hidden->count() > 0;
                    std::error_code ec;
                    const fs::path self = fs::read_symlink("/proc/self/exe", ec);
                    return run_speed(*o, ec ? std::string(".") : self.parent_path().string());

@@ -2,6 +2,8 @@
 // order (for the equivalence test). See network.h for the contract.
 #include "pvm/network.h"
 
+#include <fmt/format.h>
+#include <unistd.h>
 #include <xxhash.h>
 
 #include <algorithm>
@@ -180,6 +182,20 @@ void Network::set_threads(int threads) {
   }
 }
 
+// A model whose arrays exceed the machine's memory fails here, before any is allocated, with its size,
+// rather than after minutes of paging or at the kernel's out-of-memory killer.
+static void check_fits_in_memory(const ModelSpec& spec, size_t floats, bool inference_only) {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+  if (pages <= 0 || page <= 0) return;
+  const double have = static_cast<double>(pages) * static_cast<double>(page);
+  const double need = 4.0 * static_cast<double>(floats);
+  if (need <= have) return;
+  throw SpecError(fmt::format("{}: the model needs {:.1f} GB for its {} and state, more than this machine's {:.1f} GB "
+                              "of memory — choose a smaller model (pvm info {} shows its size layer by layer)",
+                              spec.source, need / 1e9, inference_only ? "weights" : "weights, momenta", have / 1e9,
+                              spec.source));
+}
+
 void Network::build_layouts() {
   const int H = topo_.hidden_size;
   const size_t nunits = topo_.units.size();
@@ -264,6 +280,7 @@ void Network::build_layouts() {
              static_cast<double>(L.param_end - L.param_begin) * (options_.inference_only ? 1.0 : 2.0);
   }
   if (!options_.inference_only) p = mom_offset + p;
+  check_fits_in_memory(spec_, p + s + 2 * nunits * static_cast<size_t>(H) + 2 * r, options_.inference_only);
   params_.assign(p, 0.0f);
   state_.assign(s, 0.0f);
   readout_pub_total_ = r;

@@ -35,6 +35,11 @@ void check_unit_interval(const ModelSpec& s, const char* key, double v) {
   if (!(v >= 0.0 && v <= 1.0)) fail(s, "{} = {} — a readout teaching value must lie in [0, 1]", key, v);
 }
 
+// Upper bounds that keep every size computed from a spec inside an int (a grid, tile, hidden or readout
+// side; an image or heatmap side): far beyond any model a machine could hold, far below overflow.
+constexpr int kMaxSide = 1024;
+constexpr int64_t kMaxImageSide = 16384;
+
 // Number of cells of a b×b block kept by the fan-in radius test (§1.3).
 int fan_in_cells(int b, double radius) {
   int n = 0;
@@ -71,6 +76,9 @@ void validate(const ModelSpec& s) {
   if (ls.empty()) fail(s, "layer_shapes is empty — give the grid side of each layer, e.g. [16, 8, 4, 3, 2, 1]");
   for (int l = 0; l < layers; ++l) {
     if (ls[l] < 1) fail(s, "layer_shapes[{}] = {} — every layer needs a grid side of at least 1", l, ls[l]);
+    if (ls[l] > kMaxSide)
+      fail(s, "layer_shapes[{}] = {} — a layer grid side can be at most {} units (the paper's largest is 16)", l,
+           ls[l], kMaxSide);
   }
   for (int l = 0; l + 1 < layers; ++l) {
     if (ls[l + 1] > ls[l]) {
@@ -101,9 +109,31 @@ void validate(const ModelSpec& s) {
            "enable_readout[{}] to 0)",
            l, s.readout_block_size[l], l);
     }
+    if (s.readout_block_size[l] > kMaxSide) {
+      fail(s, "readout_block_size[{}] = {} — a readout patch side can be at most {} (the paper's largest is 16)", l,
+           s.readout_block_size[l], kMaxSide);
+    }
+    const int64_t heatmap = int64_t{ls[l]} * s.readout_block_size[l];
+    if (s.enable_readout[l] == 1 && heatmap > kMaxImageSide) {
+      fail(s,
+           "readout_block_size[{}] = {} on the {}x{} layer {} gives a {}x{} heatmap — at most {}x{}; use a smaller "
+           "patch",
+           l, s.readout_block_size[l], ls[l], ls[l], l, heatmap, heatmap, kMaxImageSide, kMaxImageSide);
+    }
   }
   if (s.input_block_size < 1) {
     fail(s, "input_block_size = {} — the tile side must be at least 1 pixel", s.input_block_size);
+  }
+  if (s.input_block_size > kMaxSide) {
+    fail(s, "input_block_size = {} — the tile side can be at most {} pixels (the paper uses 5 and 6)",
+         s.input_block_size, kMaxSide);
+  }
+  const int64_t image_side = int64_t{ls[0]} * s.input_block_size;
+  if (image_side > kMaxImageSide) {
+    fail(s,
+         "input_block_size = {} on the {}x{} layer 0 makes a {}x{} pixel input — at most {}x{}; use a smaller tile "
+         "or layer 0",
+         s.input_block_size, ls[0], ls[0], image_side, image_side, kMaxImageSide, kMaxImageSide);
   }
   if (s.input_channels != 1 && s.input_channels != 3) {
     fail(s, "input_channels = {} — use 3 (colour) or 1 (grey)", s.input_channels);
@@ -111,16 +141,18 @@ void validate(const ModelSpec& s) {
   if (s.hidden_block_size < 1) {
     fail(s, "hidden_block_size = {} — the hidden side must be at least 1", s.hidden_block_size);
   }
-  const int signal0 = s.input_block_size * s.input_block_size * s.input_channels;
-  if (s.hidden_size() > signal0) {
-    int max_side = static_cast<int>(std::sqrt(static_cast<double>(signal0)));
+  // In 64 bits: the squares of sides this large do not fit an int.
+  const int64_t signal0 = int64_t{s.input_block_size} * s.input_block_size * s.input_channels;
+  const int64_t hidden = int64_t{s.hidden_block_size} * s.hidden_block_size;
+  if (hidden > signal0) {
+    int64_t max_side = static_cast<int64_t>(std::sqrt(static_cast<double>(signal0)));
     while ((max_side + 1) * (max_side + 1) <= signal0) ++max_side;
     while (max_side * max_side > signal0) --max_side;
     fail(s,
          "hidden_block_size = {} gives a hidden size of {} values, larger than the layer-0 signal of {} values "
          "(input_block_size {}^2 x {} channels) — a hidden size larger than the signal cannot compress it; use "
          "hidden_block_size <= {} or a larger input_block_size",
-         s.hidden_block_size, s.hidden_size(), signal0, s.input_block_size, s.input_channels, max_side);
+         s.hidden_block_size, hidden, signal0, s.input_block_size, s.input_channels, max_side);
   }
   if (!std::isfinite(s.lateral_radius) || s.lateral_radius < 0) {
     fail(s, "lateral_radius = {} — the lateral radius must be a finite number >= 0 (1 = four neighbours)",
@@ -128,6 +160,10 @@ void validate(const ModelSpec& s) {
   }
   if (s.fan_in_square_size < 1) {
     fail(s, "fan_in_square_size = {} — the fan-in block side must be at least 1", s.fan_in_square_size);
+  }
+  if (s.fan_in_square_size > kMaxSide) {
+    fail(s, "fan_in_square_size = {} — the fan-in block side can be at most {} (2 in every paper model)",
+         s.fan_in_square_size, kMaxSide);
   }
   if (layers >= 2 && s.fan_in_square_size > ls[layers - 2]) {
     fail(s,

@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "pvm/errors.h"
@@ -59,6 +61,44 @@ void check_geometry(const ModelSpec& spec) {
                                 where, spec.readout_block_size.size(), spec.enable_readout.size(),
                                 spec.layer_shapes.size()));
   }
+}
+
+// An upper bound of the connections build_topology would make (lateral and top-to-all context, fan-in
+// signal and feedback, two-back context), checked before any is made: a radius or a layer far too large
+// would otherwise take hours and all the memory before failing.
+constexpr double kMaxConnections = 268435456.0;  // 2^28
+
+void check_connection_count(const ModelSpec& spec) {
+  const auto& ls = spec.layer_shapes;
+  const size_t L = ls.size();
+  const double f = spec.fan_in_square_size;
+  double lateral = 0, fan_in = 0, two_back = 0, top = 0;
+  for (size_t l = 0; l < L; ++l) {
+    const double n = ls[l], units = n * n;
+    const double reach = std::min(spec.lateral_radius, n);
+    lateral += units * std::min(units, (2 * std::floor(reach) + 1) * (2 * std::floor(reach) + 1));
+    if (l >= 1) fan_in += 2 * units * f * f;
+    if (l >= 2 && spec.send_context_two_layers_back) two_back += units * 4 * f * f;
+  }
+  if (spec.last_layer_context_to_all && L >= 2) {
+    double below = 0;
+    for (size_t l = 0; l + 1 < L; ++l) below += static_cast<double>(ls[l]) * ls[l];
+    top = below * ls[L - 1] * ls[L - 1];
+  }
+  const double total = lateral + fan_in + two_back + top;
+  if (total <= kMaxConnections) return;
+  std::string cause;
+  if (lateral >= std::max({fan_in, two_back, top}))
+    cause = fmt::format("lateral_radius = {} on layers of up to {}x{} units", spec.lateral_radius,
+                        *std::max_element(ls.begin(), ls.end()), *std::max_element(ls.begin(), ls.end()));
+  else if (top >= std::max(fan_in, two_back))
+    cause = fmt::format("last_layer_context_to_all with a {}x{} top layer", ls[L - 1], ls[L - 1]);
+  else
+    cause = fmt::format("fan_in_square_size = {} on layers of up to {}x{} units", spec.fan_in_square_size,
+                        *std::max_element(ls.begin() + 1, ls.end()), *std::max_element(ls.begin() + 1, ls.end()));
+  throw SpecError(fmt::format("model spec {}: {} would connect its units about {:.3g} times, more than pvm builds "
+                              "({:.3g}; no machine could hold such a model) — use a smaller radius, block or layer",
+                              spec.source, cause, total, kMaxConnections));
 }
 
 // Appends the lateral context of every unit of layer l (§1.4), honouring compat_lateral_index_bug.
@@ -121,15 +161,28 @@ void connect_top_to_all(const ModelSpec& spec, Topology& topo) {
   }
 }
 
+constexpr int64_t kMaxUnitInputs = int64_t{1} << 28;
+
 void compute_sizes(const ModelSpec& spec, Topology& topo) {
   const int h = topo.hidden_size;
   const int features = 1 + spec.use_derivative + spec.use_integral + spec.use_error + spec.use_t_minus_2_block;
   for (UnitTopology& u : topo.units) {
-    u.signal_size = 0;
-    for (int s : u.signal_block_sizes) u.signal_size += s;
-    u.context_size = static_cast<int>(u.context.size()) * h;
+    int64_t signal64 = 0;
+    for (int s : u.signal_block_sizes) signal64 += s;
+    const int64_t context64 = static_cast<int64_t>(u.context.size()) * h;
+    const int64_t input64 = features * signal64 + context64;  // outputs: the signal, or twice it
+    if (input64 > kMaxUnitInputs || 2 * signal64 > kMaxUnitInputs) {
+      throw SpecError(fmt::format(
+          "model spec {}: a unit of layer {} would read {} inputs ({} signal values, {} context blocks of {}), more "
+          "than pvm builds ({}; its weights alone would take {:.3g} GB) — use a smaller hidden_block_size, "
+          "fan_in_square_size or lateral_radius",
+          spec.source, u.layer, input64, signal64, u.context.size(), h, kMaxUnitInputs,
+          4.0 * static_cast<double>(input64) * h / 1e9));
+    }
+    u.signal_size = static_cast<int>(signal64);
+    u.context_size = static_cast<int>(context64);
     u.features_per_block = features;
-    u.input_size = features * u.signal_size + u.context_size;
+    u.input_size = static_cast<int>(input64);
     u.output_size = u.signal_size * (spec.predict_two_steps ? 2 : 1);
     if (spec.unit_type == UnitType::kComplex) {
       u.predictor_layers = {u.input_size, 2 * h, h, u.output_size};
@@ -166,7 +219,9 @@ const char* to_string(ContextKind k) {
 
 std::vector<GridPos> get_surround(int x, int y, int dim_x, int dim_y, double radius, bool exclude_self) {
   std::vector<GridPos> out;
-  const int reach = truncate_to_int(radius);
+  // A radius past the grid reaches no more units than the grid's side does (and would overflow an int).
+  const int side = std::max(dim_x, dim_y);
+  const int reach = radius >= side ? side : truncate_to_int(radius);
   const double r2 = radius * radius;
   for (int dx = -reach; dx <= reach; ++dx) {
     for (int dy = -reach; dy <= reach; ++dy) {
@@ -255,6 +310,7 @@ int64_t Topology::training_macs() const {
 
 Topology build_topology(const ModelSpec& spec) {
   check_geometry(spec);
+  check_connection_count(spec);
   Topology topo;
   topo.input_size = spec.input_size();
   topo.input_channels = spec.input_channels;

@@ -135,6 +135,21 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_NE(out.find("--threads"), std::string::npos) << out;
   EXPECT_NE(pvm("bench-speed --model tiny --seconds 0", out), 0);
   EXPECT_NE(out.find("--seconds"), std::string::npos) << out;
+  // --hidden is checked as the key in the file would be (0 once meant "no override", 100000 an
+  // internal error from a vector larger than max_size()).
+  EXPECT_EQ(pvm("bench-speed --model tiny --hidden 0", out), 2);
+  EXPECT_NE(out.find("--hidden 0: "), std::string::npos) << out;
+  EXPECT_NE(out.find("hidden_block_size = 0 — the hidden side must be at least 1"), std::string::npos) << out;
+  EXPECT_EQ(pvm("bench-speed --model tiny --hidden 100000", out), 2);
+  EXPECT_NE(out.find("hidden size of 10000000000 values, larger than the layer-0 signal"), std::string::npos) << out;
+  EXPECT_EQ(out.find("internal error"), std::string::npos) << out;
+  // An unwritable --json fails before the measurement, and leaves nothing behind.
+  const std::string dir = temp_dir("speed_cli_bad_json");
+  EXPECT_EQ(pvm("bench-speed --model tiny --json " + dir + "/no/such/folder/s.json", out), 2);
+  EXPECT_NE(out.find("cannot write --json"), std::string::npos) << out;
+  EXPECT_EQ(out.find("memory bandwidth"), std::string::npos) << out;  // nothing measured
+  EXPECT_EQ(pvm("bench-speed --model tiny --json " + dir, out), 2);
+  EXPECT_NE(out.find("cannot write --json"), std::string::npos) << out;
 }
 
 }  // namespace

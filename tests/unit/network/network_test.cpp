@@ -419,5 +419,33 @@ TEST(Zoo, EveryModelBuildsAndSteps) {
   }
 }
 
+// A model larger than the machine's memory (1.7 T parameters here) fails when the network is built,
+// before any of it is allocated, with its size — not at the out-of-memory killer.
+TEST(Network, ModelLargerThanMemoryIsASpecError) {
+  ModelSpec s = small_spec();
+  s.source = "huge.json";
+  s.layer_shapes = {64, 32, 16, 8, 4, 2, 1};
+  s.readout_block_size = {1, 1, 1, 1, 1, 1, 1};
+  s.enable_readout = {1, 1, 1, 1, 1, 1, 1};
+  s.input_block_size = 40;
+  s.hidden_block_size = 60;
+  s.lateral_radius = 2;
+  for (bool inference_only : {false, true}) {
+    try {
+      NetworkOptions o;
+      o.inference_only = inference_only;
+      Network net(s, 1, 1, o);
+      ADD_FAILURE() << "no error";
+    } catch (const SpecError& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind("huge.json: the model needs ", 0), 0u) << m;
+      EXPECT_NE(m.find(inference_only ? "GB for its weights and state" : "GB for its weights, momenta and state"),
+                std::string::npos)
+          << m;
+      EXPECT_NE(m.find("GB of memory — choose a smaller model (pvm info huge.json"), std::string::npos) << m;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace pvm

@@ -117,6 +117,28 @@ TEST(SpecErrors, HiddenSizeLargerThanTheSignal) {
              "hidden size of 25 values, larger than the layer-0 signal of 16");
 }
 
+// Sizes whose squares or products would overflow an int (and once passed: hidden_block_size 65536
+// squared is 2^32, which an int holds as 0) are rejected with the limit, computed in 64 bits.
+TEST(SpecErrors, SizesBeyondTheLimits) {
+  EXPECT_HAS(error_of(R"({"hidden_block_size": 65536})"), "hidden size of 4294967296 values, larger than");
+  EXPECT_HAS(error_of(R"({"hidden_block_size": 46341})"), "hidden size of 2147488281 values");
+  EXPECT_HAS(error_of(R"({"layer_shapes": [1025, 8, 4, 3, 2, 1]})"),
+             "layer_shapes[0] = 1025 — a layer grid side can be at most 1024");
+  EXPECT_HAS(error_of(R"({"input_block_size": 1025})"), "input_block_size = 1025 — the tile side can be at most 1024");
+  EXPECT_HAS(error_of(R"({"input_block_size": 1000, "layer_shapes": [32, 8, 4, 3, 2, 1]})"),
+             "input_block_size = 1000 on the 32x32 layer 0 makes a 32000x32000 pixel input — at most 16384x16384");
+  EXPECT_NO_THROW(parse_spec(R"({"input_block_size": 1024, "layer_shapes": [16, 8, 4, 3, 2, 1]})"));
+  EXPECT_HAS(error_of(R"({"readout_block_size": [1, 2, 4, 6, 8, 1025]})"),
+             "readout_block_size[5] = 1025 — a readout patch side can be at most 1024");
+  EXPECT_HAS(error_of(R"({"layer_shapes": [1024], "readout_block_size": [17], "enable_readout": [1]})"),
+             "gives a 17408x17408 heatmap");
+  EXPECT_NO_THROW(
+      parse_spec(R"({"layer_shapes": [1024], "readout_block_size": [17], "enable_readout": [0], "input_block_size": 8})"));
+  EXPECT_HAS(error_of(R"({"layer_shapes": [4], "readout_block_size": [1], "enable_readout": [1],
+                         "fan_in_square_size": 1000000000})"),
+             "fan_in_square_size = 1000000000 — the fan-in block side can be at most 1024");
+}
+
 TEST(SpecErrors, ImpossibleValues) {
   struct Case {
     const char* json;

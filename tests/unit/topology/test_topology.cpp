@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <string>
 #include <vector>
 
 #include "pvm/errors.h"
@@ -432,6 +433,69 @@ TEST(BuildTopology, RejectsBrokenGeometry) {
   s = ModelSpec{};
   s.readout_block_size = {1, 2};
   EXPECT_THROW(build_topology(s), SpecError);
+}
+
+std::string topology_error(const ModelSpec& s) {
+  try {
+    build_topology(s);
+  } catch (const SpecError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A radius past the grid reaches what the grid's side reaches: the same context, built in no time (the
+// loop over the radius's reach once ran 4e18 times for lateral_radius = 1e9, and the int overflowed).
+TEST(BuildTopology, RadiusPastTheGridIsTheWholeGrid) {
+  EXPECT_EQ(get_surround(3, 4, 10, 10, 1e9, false), get_surround(3, 4, 10, 10, 15.0, false));
+  EXPECT_EQ(get_surround(3, 4, 10, 10, 1e9, false).size(), 100u);
+  EXPECT_EQ(get_surround(0, 0, 1, 1, 1e300, true).size(), 0u);
+  ModelSpec far = green_ball(false), side = green_ball(false);
+  far.lateral_radius = 1e9;
+  side.lateral_radius = 16 * 1.5;  // beyond the 16x16 layer's diagonal
+  const Topology a = build_topology(far), b = build_topology(side);
+  ASSERT_EQ(a.units.size(), b.units.size());
+  for (size_t u = 0; u < a.units.size(); ++u) ASSERT_EQ(ctx_units(a.units[u]), ctx_units(b.units[u])) << u;
+  int lateral = 0;
+  for (ContextKind k : ctx_kinds(a.unit(0, 0, 0))) lateral += k == ContextKind::kLateral ? 1 : 0;
+  EXPECT_EQ(lateral, 256);  // the whole 16x16 layer, itself included
+}
+
+// Specs whose connections or unit sizes no machine could hold fail before anything is built, naming the
+// key that makes them so.
+TEST(BuildTopology, RejectsModelsTooLargeToBuild) {
+  ModelSpec s = green_ball(false);
+  s.layer_shapes = {1024};
+  s.readout_block_size = {1};
+  s.enable_readout = {1};
+  s.lateral_radius = 100;
+  std::string m = topology_error(s);
+  EXPECT_NE(m.find("lateral_radius = 100 on layers of up to 1024x1024 units"), std::string::npos) << m;
+  EXPECT_NE(m.find("4.24e+10"), std::string::npos) << m;
+
+  s = green_ball(false);
+  s.layer_shapes = {1000, 1000};
+  s.readout_block_size = {1, 1};
+  s.enable_readout = {1, 1};
+  s.lateral_radius = 1;
+  m = topology_error(s);
+  EXPECT_NE(m.find("last_layer_context_to_all with a 1000x1000 top layer"), std::string::npos) << m;
+  s.last_layer_context_to_all = false;
+  s.fan_in_square_size = 1000;
+  m = topology_error(s);
+  EXPECT_NE(m.find("fan_in_square_size = 1000"), std::string::npos) << m;
+
+  // Few connections, but each unit of a 32x32 layer would read a thousand hidden vectors of 785k values.
+  s = green_ball(false);
+  s.layer_shapes = {32};
+  s.readout_block_size = {1};
+  s.enable_readout = {1};
+  s.input_block_size = 512;
+  s.hidden_block_size = 886;
+  s.lateral_radius = 100;
+  m = topology_error(s);
+  EXPECT_NE(m.find("a unit of layer 0 would read"), std::string::npos) << m;
+  EXPECT_NE(m.find("1024 context blocks of 784996"), std::string::npos) << m;
 }
 
 TEST(BuildTopology, UnitLookupChecksBounds) {
