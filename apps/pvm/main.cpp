@@ -177,6 +177,9 @@ int main(int argc, char** argv) {
     for (const auto& c : more)
       if (*c.sub) return c.run();
     if (*train) {
+      if (topt.threads < 0)
+        throw pvm::UsageError("--threads " + std::to_string(topt.threads) +
+                              ": give a number of worker threads >= 1 (0, or leave it out, for all cores)");
       topt.progress = !no_progress;
       return pvm::run_train_served(topt, sopt);
     }

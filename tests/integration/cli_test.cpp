@@ -185,6 +185,33 @@ TEST(CliBadInput, WrongTypeAndImpossibleValue) {
   expect_clean_failure(r, "readout_block_size");
 }
 
+// Specs too large for an int, for the topology or for the machine: a clean one-line failure each (once
+// a degenerate model, an internal error, a hang and the out-of-memory killer), and nothing written.
+TEST(CliBadInput, ModelsTooLargeFailCleanly) {
+  std::string dir = temp_dir("too_large");
+  Result r = pvm("info " + derived_spec("tiny", {{"hidden_block_size", 65536}}, dir));
+  expect_clean_failure(r, "hidden size of 4294967296 values");
+  r = pvm("info " + derived_spec("tiny", {{"layer_shapes", {2000, 1}}, {"readout_block_size", {1, 1}}}, dir));
+  expect_clean_failure(r, "layer_shapes[0] = 2000");
+  // A radius past the grid is the whole grid, at once.
+  r = pvm("info " + derived_spec("tiny", {{"lateral_radius", 1e9}}, dir));
+  EXPECT_EQ(r.code, 0) << r.out;
+  const std::string huge = derived_spec("tiny",
+                                        {{"layer_shapes", {64, 32, 16, 8, 4, 2, 1}},
+                                         {"readout_block_size", {1, 1, 1, 1, 1, 1, 1}},
+                                         {"enable_readout", {1, 1, 1, 1, 1, 1, 1}},
+                                         {"input_block_size", 40},
+                                         {"hidden_block_size", 60},
+                                         {"lateral_radius", 2}},
+                                        dir);
+  r = pvm("train --model " + huge + " --data " + make_frames("too_large_frames", 3) + " --steps 1 --out " + dir + "/o");
+  expect_clean_failure(r, "GB of memory — choose a smaller model");
+  EXPECT_FALSE(fs::exists(dir + "/o/final.pvm"));
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data x --steps 1 --threads -2 --out " + dir +
+          "/o2");
+  expect_clean_failure(r, "--threads -2");
+}
+
 TEST(CliBadInput, MissingDataPath) {
   std::string dir = temp_dir("bad_data");
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nope.mp4 --steps 5 --out " + dir);
