@@ -258,7 +258,14 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
 
 }  // namespace
 
+static void check_track_options(const TrackOptions& o) {
+  if (o.max_frames < 0)
+    throw UsageError("--max-frames " + std::to_string(o.max_frames) +
+                     ": give a number of frames >= 1 (or leave it out for all)");
+}
+
 int cmd_track(const TrackOptions& o) {
+  check_track_options(o);
   PvmTracker tracker(o.snapshot, o.settle, o.threads);
   return track_loop(o, tracker, nullptr);
 }
@@ -266,6 +273,7 @@ int cmd_track(const TrackOptions& o) {
 // `pvm track --dashboard/--console`: the same loop with the run control in front (learning and input
 // commands are refused: the tracker's network is frozen and its frames come from the video).
 int cmd_track_served(const TrackOptions& o, ServeOptions so) {
+  check_track_options(o);
   const bool generated = prepare_serve_options(so);
   PvmTracker tracker(o.snapshot, o.settle, o.threads);
   Controller ctl;

@@ -394,6 +394,15 @@ TEST(ServeCli, RenderWritesTheMosaicVideoAndStills) {
       run_command(kPvm + " render --snapshot " + out + "/final.pvm --data " + frames + " --out " + out + "/x.txt", o),
       0);
   EXPECT_NE(o.find("--out"), std::string::npos) << o;
+  for (const char* bad : {" --max-frames -5", " --threads -1"}) {
+    EXPECT_EQ(run_command(kPvm + " render --snapshot " + out + "/final.pvm --data " + frames + " --out " + out +
+                              "/neg.mp4" + bad,
+                          o),
+              2)
+        << bad;
+    EXPECT_NE(o.find(std::string(bad).substr(1) + ":"), std::string::npos) << o;
+  }
+  EXPECT_FALSE(fs::exists(out + "/neg.mp4"));
 }
 
 TEST(ServeCli, TrackWithADashboardServesThePanelsAndRefusesLearningCommands) {

@@ -156,6 +156,12 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
   for (std::string line; std::getline(boxes, line);) ++lines;
   EXPECT_EQ(lines, n + 1);
   EXPECT_GT(fs::file_size(dir + "/track.mp4"), 1000u);
+  // A negative count is a usage error (it once meant "all frames").
+  r = pvm_cmd("track --snapshot " + dir + "/t/final.pvm --data " + dir + "/clip.avi --max-frames -5 --out " + dir +
+              "/b2.csv");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--max-frames -5: give a number of frames >= 1"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/b2.csv"));
   // Unknown tracker and missing snapshot: clear errors before any work.
   r = pvm_cmd("bench --trackers csrt,nosuch --data " + test + " --out " + dir + "/c");
   EXPECT_NE(r.code, 0);
