@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cmd_tracking.h"
+#include "pvm/json_limits.h"
 #include "pvm/errors.h"
 #include "pvm/trainer.h"
 
@@ -77,8 +78,8 @@ Config load_config(const std::string& path, const std::set<std::string>& allowed
   c.path = path;
   c.base = fs::absolute(path).parent_path();
   try {
-    c.j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
+    c.j = parse_json(in);
+  } catch (const nlohmann::json::exception& e) {
     throw UsageError(path + ": malformed JSON (" + std::string(e.what()) + ") — fix the syntax");
   }
   if (!c.j.is_object()) throw UsageError(path + ": an experiment config must be a JSON object");
@@ -98,7 +99,12 @@ std::string write_model(const Config& c, const fs::path& out) {
   const std::string model = c.resolve(c.need("model").get<std::string>());
   std::ifstream in(model);
   if (!in) c.fail("model", "cannot read " + model);
-  nlohmann::json m = nlohmann::json::parse(in);
+  nlohmann::json m;
+  try {
+    m = parse_json(in);
+  } catch (const nlohmann::json::exception& e) {
+    c.fail("model", model + " is not a model spec: malformed JSON (" + std::string(e.what()) + ")");
+  }
   if (c.j.contains("model_overrides")) {
     if (!c.j["model_overrides"].is_object()) c.fail("model_overrides", "must be an object of model-spec keys");
     for (auto& [k, v] : c.j["model_overrides"].items()) m[k] = v;

@@ -62,8 +62,11 @@ std::string resolve_model(const std::string& arg, const std::string& exe_dir) {
                    " in model_zoo/ — give a path to a model spec JSON");
 }
 
+constexpr int kMaxThreads = 1024;
+
 int run_speed(SpeedOptions o, const std::string& exe_dir) {
-  if (o.seconds <= 0 || o.repeats < 1) throw UsageError("--seconds must be > 0 and --repeats >= 1");
+  if (!(o.seconds > 0 && o.seconds <= 60) || o.repeats < 1 || o.repeats > 1000)
+    throw UsageError("--seconds must be in (0, 60] and --repeats in 1..1000");
   if (!o.json_out.empty()) {
     // Checked before minutes of measuring: the folder the file goes in must exist and be writable.
     const fs::path dir = fs::path(o.json_out).parent_path().empty() ? fs::path(".") : fs::path(o.json_out).parent_path();
@@ -82,7 +85,8 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     if (cores > 1) o.threads.push_back(cores);
   }
   for (int t : o.threads)
-    if (t < 1) throw UsageError("--threads: thread counts must be >= 1");
+    if (t < 1 || t > kMaxThreads)
+      throw UsageError(fmt::format("--threads {}: thread counts must be in 1..{}", t, kMaxThreads));
   if (o.models.empty()) o.models.push_back("paper_green_ball");
   std::vector<ModelSpec> specs;
   for (const auto& m : o.models) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -102,12 +103,21 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
 
 }  // namespace
 
+// The frame side the trackers see (--protocol pvm, pvm track).
+constexpr int kMinResolution = 8, kMaxResolution = 4096;
+
 int cmd_bench(const BenchOptions& o) {
   const Protocol protocol = o.protocol == "otb" ? Protocol::kOtb : Protocol::kPvm;
   if (o.protocol != "otb" && o.protocol != "pvm")
     throw UsageError("--protocol must be 'pvm' (the paper's, §6) or 'otb' (OTB one-pass evaluation)");
   const std::vector<std::string> names = split_list(o.trackers);
   if (names.empty()) throw UsageError("--trackers needs at least one tracker, e.g. csrt,kcf,null,center");
+  if (protocol == Protocol::kPvm && (o.resolution < kMinResolution || o.resolution > kMaxResolution))
+    throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", o.resolution,
+                                 kMinResolution, kMaxResolution));
+  if (o.settle < 0)
+    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
+  if (o.jobs < 1) throw UsageError(fmt::format("--jobs {}: give the number of trackers to run at once, >= 1", o.jobs));
   std::vector<Sequence> seqs;
   for (const auto& p : o.data)
     for (auto& s : load_sequences(p)) {
@@ -115,12 +125,29 @@ int cmd_bench(const BenchOptions& o) {
       seqs.push_back(std::move(s));
     }
   if (seqs.empty()) throw UsageError("--data holds no sequence");
+  // Each sequence's results go to a file named after it: two of one name would overwrite each other.
+  std::map<std::string, const Sequence*> by_file;
+  for (const Sequence& q : seqs) {
+    auto [it, fresh] = by_file.emplace(sanitize_file_name(q.name), &q);
+    if (!fresh)
+      throw UsageError("two sequences are both named '" + q.name + "' (" + it->second->path + " and " + q.path +
+                       ") — their results would overwrite each other; give each --data once, or rename one");
+  }
   std::error_code ec;
   fs::create_directories(o.out_dir, ec);
   if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
   // Build every tracker first, so that a bad name or snapshot fails before any work.
   std::vector<std::unique_ptr<Tracker>> trackers;
   for (const auto& n : names) trackers.push_back(build_tracker(n, o));
+  // And every output folder, so that one blocked by a file fails before any work too.
+  auto make_dir = [&](const fs::path& d) {
+    fs::create_directories(d, ec);
+    if (ec || !fs::is_directory(d))
+      throw UsageError("cannot create the output folder '" + d.string() + "'" + (ec ? ": " + ec.message() : "") +
+                       " — remove what is in the way or choose another --out");
+  };
+  for (const auto& tr : trackers) make_dir(fs::path(o.out_dir) / "results" / sanitize_file_name(tr->name()));
+  if (o.videos) make_dir(fs::path(o.out_dir) / "videos");
 
   std::vector<TrackerReport> reports(trackers.size());
   std::atomic<size_t> next{0};
@@ -259,6 +286,11 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
 }  // namespace
 
 static void check_track_options(const TrackOptions& o) {
+  if (o.resolution < kMinResolution || o.resolution > kMaxResolution)
+    throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", o.resolution,
+                                 kMinResolution, kMaxResolution));
+  if (o.settle < 0)
+    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
   if (o.max_frames < 0)
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
                      ": give a number of frames >= 1 (or leave it out for all)");

@@ -1,10 +1,12 @@
 // The `pvm` command line: subcommands over the library (info, train, bench, track, data, experiment; the
 // others are added by the cmd_*.cpp files through commands.h).
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "pvm/errors.h"
@@ -88,8 +90,8 @@ int main(int argc, char** argv) {
   train->add_flag("--supervised", topt.supervised,
                   "train the readouts too, on labeled sequences (--data: OTB, VOT, TLD, zip export, CSV or pvm "
                   "format): Experiment 1 with a new model, the predictor learning as its schedule says");
-  train->add_option("--supervised-rate", topt.supervised_rate_override,
-                    "readout learning rate (default: the spec's supervised_rate)");
+  auto* supervised_rate = train->add_option("--supervised-rate", topt.supervised_rate_override,
+                                            "readout learning rate (default: the spec's supervised_rate)");
   train->add_flag("--prime", topt.prime,
                   "with --resume and --supervised: Experiment 2 priming, the predictor frozen for good and only the "
                   "readouts learning");
@@ -164,7 +166,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11 prints the message (or the help); every usage error exits 2, as the others do.
+    return app.exit(e) == 0 ? 0 : 2;
   }
   try {
     if (*info) return cmd_info(info_path, info_json);
@@ -177,6 +180,10 @@ int main(int argc, char** argv) {
     for (const auto& c : more)
       if (*c.sub) return c.run();
     if (*train) {
+      if (supervised_rate->count() > 0 &&
+          !(std::isfinite(topt.supervised_rate_override) && topt.supervised_rate_override >= 0))
+        throw pvm::UsageError(fmt::format("--supervised-rate {}: give a learning rate >= 0, e.g. 0.00001",
+                                          topt.supervised_rate_override));
       if (topt.threads < 0)
         throw pvm::UsageError("--threads " + std::to_string(topt.threads) +
                               ": give a number of worker threads >= 1 (0, or leave it out, for all cores)");

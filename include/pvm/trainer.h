@@ -56,7 +56,7 @@ struct TrainOptions {
   int64_t log_every = 1000;
   bool frozen = false;  // run with learning frozen (forward passes and features only)
   // Supervised readout training on labeled sequences (§5.1): the readouts learn at supervised_rate
-  // (the spec's, or supervised_rate_override when > 0) against teaching heatmaps of the boxes.
+  // (the spec's, or supervised_rate_override when >= 0) against teaching heatmaps of the boxes.
   bool supervised = false;
   double supervised_rate_override = -1.0;
   // Experiment 2 priming (§4.3, needs --resume and --supervised): the predictor is frozen for good

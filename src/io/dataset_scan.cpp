@@ -8,9 +8,11 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
 #include <system_error>
 
 #include "io/dataset_internal.h"
+#include "pvm/json_limits.h"
 #include "pvm/errors.h"
 
 namespace fs = std::filesystem;
@@ -131,6 +133,10 @@ class Scanner {
  private:
   void scan_dir(const fs::path& dir) {
     std::error_code ec;
+    // Each folder once: a symbolic link back up the tree (a cycle) would otherwise be walked again and
+    // again (the same sequences loaded many times, or, with two such links, without end).
+    const fs::path real = fs::canonical(dir, ec);
+    if (!ec && !visited_.insert(real.string()).second) return;
     std::string name = dir.filename().string();
     if (name.empty() || name == ".") name = fs::weakly_canonical(dir, ec).filename().string();
     if (fs::exists(dir / "sequence.json", ec)) return scan_pvm(dir, name);
@@ -284,7 +290,7 @@ class Scanner {
     if (!read_text_file(json_file, text)) return fail(json_file, "cannot be read — check its permissions");
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(text);
+      j = parse_json(text);
     } catch (const nlohmann::json::exception& e) {
       return fail(json_file, fmt::format("is not valid JSON ({}) — rewrite it with write_pvm_sequence", e.what()));
     }
@@ -422,6 +428,7 @@ class Scanner {
 
   std::vector<DataIssue>* issues_;
   std::vector<Draft> out_;
+  std::set<std::string> visited_;  // canonical paths of the folders scanned
 };
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Network <-> snapshot file (see network_snapshot.h).
 #include "pvm/network_snapshot.h"
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 
@@ -52,6 +53,7 @@ constexpr const char* kParamLayout = "split-output-major-padded";
 constexpr const char* kSplitParamLayout = "split-output-major";
 constexpr const char* kOutputMajorParamLayout = "output-major";
 constexpr const char* kLegacyParamLayout = "input-major";
+constexpr int64_t kMaxSnapshotStep = int64_t{1} << 62;  // far past any run, far below overflow
 
 // Floats the params tensor of a file in `layout` holds for this network's model.
 size_t stored_params_size(const Network& net, const nlohmann::json& layout) {
@@ -222,7 +224,11 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
         std::memcpy(dst->data(), t.bytes.data(), t.bytes.size());
       }
     }
-    net.set_steps_done(m.at("step").get<int64_t>());
+    // The step indexes ring slots and schedules: a negative or absurd one (a damaged or hand-edited file)
+    // would corrupt memory.
+    const int64_t step = m.at("step").get<int64_t>();
+    if (step < 0 || step > kMaxSnapshotStep) throw bad("step = " + std::to_string(step) + " is out of range");
+    net.set_steps_done(step);
     net.set_primed(m.value("primed", true));
     // Absent (older writers): assume the context has been on, which never skips a row.
     const nlohmann::json ce = m.value("context_ever_on", nlohmann::json::object());
@@ -237,6 +243,11 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
     ls.predictor_frozen = l.value("predictor_frozen", false);
     ls.deep_dream = l.value("deep_dream", false);
     if (ls.layer_lr.size() != net.topology().layers.size()) throw bad("learning rates do not match the layer count");
+    for (double r : ls.layer_lr)
+      if (!std::isfinite(r) || r < 0) throw bad("a layer learning rate is negative or not a finite number");
+    if (!std::isfinite(ls.readout_lr) || ls.readout_lr < 0) throw bad("the readout learning rate is negative or not finite");
+    if (!std::isfinite(ls.lateral_factor) || !std::isfinite(ls.feedback_factor))
+      throw bad("a context factor is not a finite number");
     net.learning() = ls;
   } catch (const nlohmann::json::exception& e) {
     throw bad(std::string("malformed metadata (") + e.what() + ")");
@@ -248,6 +259,19 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   else if (old_layout) import_old_params(*out.net, old_src, layout == kLegacyParamLayout);
   out.meta = m;
   out.run = m.value("run", nlohmann::json::object());
+  // What `pvm train --resume` reads of the run: the data list and where in it training was.
+  const nlohmann::json& run = out.run;
+  if (!run.is_object()) throw bad("its 'run' section is not an object");
+  if (run.contains("data")) {
+    bool ok = run["data"].is_array();
+    for (const auto& d : run["data"]) ok = ok && d.is_string();
+    if (!ok) throw bad("run.data is not a list of paths");
+  }
+  if (run.contains("frames_delivered") &&
+      (!run["frames_delivered"].is_number_integer() || run["frames_delivered"].get<int64_t>() < 0))
+    throw bad("run.frames_delivered is not a frame count");
+  if (run.contains("repeat_next_frame") && !run["repeat_next_frame"].is_boolean())
+    throw bad("run.repeat_next_frame is not true or false");
   return out;
 }
 

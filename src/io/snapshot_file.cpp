@@ -22,6 +22,7 @@
 #include <set>
 
 #include "pvm/errors.h"
+#include "pvm/json_limits.h"
 
 namespace fs = std::filesystem;
 
@@ -273,7 +274,12 @@ class SnapshotReader {
     if (sink && sink->on_meta) {
       // Only a hint for placing the tensors: the checksum has not been verified yet, so a metadata
       // that does not parse is reported (as corruption) after it.
-      nlohmann::json early = nlohmann::json::parse(meta_text, nullptr, false);
+      nlohmann::json early;
+      try {
+        early = parse_json(meta_text);
+      } catch (const nlohmann::json::exception&) {
+        early = nlohmann::json(nlohmann::json::value_t::discarded);
+      }
       if (!early.is_discarded()) sink->on_meta(early);
     }
 
@@ -367,7 +373,7 @@ class SnapshotReader {
       }
     }
     try {
-      c.meta = nlohmann::json::parse(meta_text);
+      c.meta = parse_json(meta_text);
     } catch (const nlohmann::json::exception& e) {
       throw SnapshotError(fmt::format("{}: invalid metadata JSON ({}) — the file is corrupt", path_, e.what()));
     }

@@ -199,8 +199,9 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--size {} is outside 16..1024 — use 96 (the paper's)", o.size));
   if (o.videos < 0)
     throw UsageError(fmt::format("--videos {} is negative — give the number of trials to film", o.videos));
-  if (!(o.time_limit > 0))
-    throw UsageError(fmt::format("--time-limit {} must be positive (seconds; the paper's is 20)", o.time_limit));
+  if (!(o.time_limit > 0 && o.time_limit <= 3600))
+    throw UsageError(fmt::format("--time-limit {} is outside (0, 3600] (simulated seconds; the paper's is 20)",
+                                 o.time_limit));
   std::vector<std::unique_ptr<Tracker>> trackers;
   for (const auto& n : o.trackers) trackers.push_back(build(n, o));
   std::error_code ec;

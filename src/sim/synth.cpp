@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "pvm/json_limits.h"
 #include "pvm/dataset.h"
 #include "pvm/rng.h"
 #include "pvm/sim.h"
@@ -43,7 +44,7 @@ bool is_synth_output(const fs::path& p) {
   std::ifstream in(p / "manifest.json");
   if (!in) return false;
   try {
-    nlohmann::json j = nlohmann::json::parse(in);
+    nlohmann::json j = parse_json(in);
     return j.value("format", "") == "pvm-synth";
   } catch (const std::exception&) {
     return false;

@@ -1,6 +1,7 @@
 // ModelSpec parsing: JSON text -> typed spec, with presets, the reference's string values and messages
 // that say what to fix (PVM_SPEC.md §8.4, §11, §12; docs/model-spec.md).
 #include "pvm/spec.h"
+#include "pvm/json_limits.h"
 
 #include <fmt/format.h>
 
@@ -511,6 +512,7 @@ ModelSpec parse_spec(const std::string& json_text, const std::string& source) {
   std::set<std::string> top_keys;
   // Depth-1 key events are exactly the keys of a top-level object.
   const json::parser_callback_t on_event = [&](int depth, json::parse_event_t event, json& parsed) {
+    check_json_depth(depth, event);
     if (event == json::parse_event_t::key && depth == 1 && duplicate.empty() && parsed.is_string()) {
       if (!top_keys.insert(parsed.get<std::string>()).second) duplicate = parsed.get<std::string>();
     }
@@ -532,6 +534,11 @@ ModelSpec parse_spec(const std::string& json_text, const std::string& source) {
     if (const auto p = what.find(": "); p != std::string::npos) what = what.substr(p + 2);
     throw SpecError(fmt::format("{}:{}:{}: malformed JSON: {} — fix the syntax at that point", source, line, column,
                                 what));
+  } catch (const json::exception& e) {
+    // A number out of range (1e400), or nesting too deep: no position to give.
+    std::string what = e.what();
+    if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw SpecError(fmt::format("{}: malformed JSON: {} — fix that value", source, what));
   }
   if (!duplicate.empty()) {
     throw SpecError(fmt::format("{}: key '{}' appears more than once — keep only one of them", source, duplicate));

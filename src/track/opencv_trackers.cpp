@@ -2,6 +2,7 @@
 // and TLD, MedianFlow, MOSSE, Boosting through cv::legacy::Tracker. Every prime makes a fresh OpenCV
 // tracker (legacy ones refuse a second init); a degenerate priming box, a failed init, an exception
 // or a failed update give "absent" instead of an error, as the benchmark expects of a tracker.
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <opencv2/imgproc.hpp>
@@ -55,6 +56,10 @@ using BackendFactory = std::function<std::unique_ptr<Backend>()>;
 struct Entry {
   const char* name;
   BackendFactory make;
+  // MIL and Boosting (OpenCV 4.6) never return from init on a box with a side under 3 pixels or under
+  // 18 pixels in all (2x10, 4x4, 3x5 hang; 3x6, 4x5 do not: their Haar features have no room): such a
+  // box is treated as a failed init, with a margin (area 24).
+  bool needs_room = false;
 };
 
 template <class T>
@@ -70,11 +75,11 @@ const std::vector<Entry>& entries() {
   static const std::vector<Entry> kEntries = {
       {"csrt", modern<cv::TrackerCSRT>},
       {"kcf", modern<cv::TrackerKCF>},
-      {"mil", modern<cv::TrackerMIL>},
+      {"mil", modern<cv::TrackerMIL>, true},
       {"tld", legacy<cv::legacy::TrackerTLD>},
       {"medianflow", legacy<cv::legacy::TrackerMedianFlow>},
       {"mosse", legacy<cv::legacy::TrackerMOSSE>},
-      {"boosting", legacy<cv::legacy::TrackerBoosting>},
+      {"boosting", legacy<cv::legacy::TrackerBoosting>, true},
   };
   return kEntries;
 }
@@ -88,8 +93,8 @@ cv::Mat as_bgr(const cv::Mat& frame) {
 
 class OpenCvTracker : public Tracker {
  public:
-  OpenCvTracker(std::string name, BackendFactory make, uint64_t seed)
-      : name_(std::move(name)), make_(std::move(make)), seed_(seed) {}
+  OpenCvTracker(std::string name, BackendFactory make, bool needs_room, uint64_t seed)
+      : name_(std::move(name)), make_(std::move(make)), needs_room_(needs_room), seed_(seed) {}
   std::string name() const override { return name_; }
   void begin_sequence(const Sequence&) override { backend_.reset(); }
 
@@ -98,6 +103,7 @@ class OpenCvTracker : public Tracker {
     const cv::Mat img = as_bgr(frame);
     const cv::Rect r = cv::Rect(box.x, box.y, box.w, box.h) & cv::Rect(0, 0, img.cols, img.rows);
     if (r.width < 1 || r.height < 1) return;  // nothing to learn from: absent until primed again
+    if (needs_room_ && (std::min(r.width, r.height) < 3 || r.area() < 24)) return;  // see Entry::needs_room
     cv::theRNG() = cv::RNG(seed_);
     try {
       auto b = make_();
@@ -127,6 +133,7 @@ class OpenCvTracker : public Tracker {
  private:
   std::string name_;
   BackendFactory make_;
+  bool needs_room_;
   uint64_t seed_;
   std::unique_ptr<Backend> backend_;
 };
@@ -135,7 +142,7 @@ class OpenCvTracker : public Tracker {
 
 std::unique_ptr<Tracker> make_opencv_tracker(const std::string& lower_name, uint64_t seed) {
   for (const auto& e : entries()) {
-    if (lower_name == e.name) return std::make_unique<OpenCvTracker>(e.name, e.make, seed);
+    if (lower_name == e.name) return std::make_unique<OpenCvTracker>(e.name, e.make, e.needs_room, seed);
   }
   return nullptr;
 }

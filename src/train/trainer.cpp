@@ -89,6 +89,9 @@ int run_train(const TrainOptions& opt) {
   if (opt.model_path.empty() == opt.resume_path.empty())
     throw UsageError("give exactly one of --model MODEL.json (a new model) or --resume SNAPSHOT (continue one)");
   if (opt.steps <= 0) throw UsageError("--steps must be a positive number of steps to run");
+  // A snapshot's step is at most 2^62 (load_network), so the last step stays inside an int64.
+  if (opt.steps > (int64_t{1} << 62))
+    throw UsageError("--steps " + std::to_string(opt.steps) + ": at most 4611686018427387904 (2^62) steps");
   if (opt.snapshot_every <= 0) throw UsageError("--snapshot-every must be positive");
   if (opt.log_every <= 0) throw UsageError("--log-every must be positive");
 
@@ -114,7 +117,7 @@ int run_train(const TrainOptions& opt) {
                                               : make_video_feed(data, spec);
   Feed& frames = *feed;
   if (opt.supervised) {
-    const double rate = opt.supervised_rate_override > 0 ? opt.supervised_rate_override : spec.supervised_rate;
+    const double rate = opt.supervised_rate_override >= 0 ? opt.supervised_rate_override : spec.supervised_rate;
     net->learning().readout_lr = rate;
   } else if (opt.resume_path.empty()) {
     net->learning().readout_lr = 0.0;

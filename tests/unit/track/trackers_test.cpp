@@ -248,6 +248,15 @@ TEST_P(OpenCvTrackers, DegeneratePrimingBoxGivesAbsentUntilPrimedAgain) {
   EXPECT_FALSE(t->track(s.frames[1]).box);
   t->prime(s.frames[0], Box{200, 200, 10, 10});  // outside the frame
   EXPECT_FALSE(t->track(s.frames[1]).box);
+  // Tiny boxes: MIL and Boosting never returned from init on these (a hang in the benchmark); every
+  // tracker must come back, and those two say absent.
+  for (const Box& tiny : {Box{10, 10, 2, 10}, Box{10, 10, 4, 4}, Box{10, 10, 3, 5}, Box{10, 10, 1, 1}}) {
+    t->prime(s.frames[0], tiny);
+    const auto after = t->track(s.frames[1]);
+    if (std::string(c.name) == "mil" || std::string(c.name) == "boosting") {
+      EXPECT_FALSE(after.box) << c.name;
+    }
+  }
   t->prime(s.frames[0], *s.boxes[0]);
   const auto r = t->track(s.frames[1]);
   if (c.min_good >= 0.8) {
