@@ -6,7 +6,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <cmath>
+#include <cstdint>
 #include <set>
+#include <sstream>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -14,6 +17,8 @@
 #include "cmd_tracking.h"
 #include "pvm/json_limits.h"
 #include "pvm/errors.h"
+#include "pvm/spec.h"
+#include "pvm/tracker.h"
 #include "pvm/trainer.h"
 
 namespace fs = std::filesystem;
@@ -22,7 +27,24 @@ namespace pvm {
 
 namespace {
 
+constexpr const char* kDefaultTrackers = "csrt,kcf,mil,tld,null,center,gt_perturbed,hs,uv";
+
+std::vector<std::string> split_tracker_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char ch : s + ",") {
+    if (ch == ',') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else if (ch != ' ') {
+      cur += ch;
+    }
+  }
+  return out;
+}
+
 struct Config {
+  std::set<std::string> seen;  // top-level keys while parsing
   std::string path;
   fs::path base;  // relative paths are relative to the config file's folder
   nlohmann::json j;
@@ -60,6 +82,23 @@ struct Config {
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
   }
+  // An integer key in [lo, hi].
+  int64_t integer(const std::string& key, int64_t dflt, int64_t lo, int64_t hi) const {
+    if (!j.contains(key)) return dflt;
+    const auto& v = j[key];
+    if (!v.is_number_integer()) fail(key, "must be a whole number");
+    const int64_t x = v.is_number_unsigned() && v.get<uint64_t>() > static_cast<uint64_t>(INT64_MAX)
+                          ? INT64_MAX
+                          : v.get<int64_t>();
+    if (x < lo || x > hi) fail(key, fmt::format("{} is outside {}..{}", x, lo, hi));
+    return x;
+  }
+  // A learning rate: a finite number >= 0.
+  static double rate(const Config& c, const std::string& key, const nlohmann::json& v) {
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
+      c.fail(key, "must hold learning rates, finite numbers >= 0 (e.g. 0.0005)");
+    return v.get<double>();
+  }
   template <class T>
   T get(const std::string& key, T dflt) const {
     if (!j.contains(key)) return dflt;
@@ -72,16 +111,28 @@ struct Config {
 };
 
 Config load_config(const std::string& path, const std::set<std::string>& allowed) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec))
+    throw UsageError(path + ": " + (fs::exists(path, ec) ? "is not a file" : "does not exist") +
+                     " — give the experiment config JSON (see experiments/)");
   std::ifstream in(path);
-  if (!in) throw UsageError(path + ": cannot read the experiment config — check the path");
+  if (!in) throw UsageError(path + ": cannot read the experiment config — check its permissions");
   Config c;
   c.path = path;
   c.base = fs::absolute(path).parent_path();
+  std::string duplicate;
   try {
-    c.j = parse_json(in);
+    c.j = nlohmann::json::parse(in, [&](int depth, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+      check_json_depth(depth, event);
+      if (event == nlohmann::json::parse_event_t::key && depth == 1 && parsed.is_string() && duplicate.empty() &&
+          !c.seen.insert(parsed.get<std::string>()).second)
+        duplicate = parsed.get<std::string>();
+      return true;
+    });
   } catch (const nlohmann::json::exception& e) {
     throw UsageError(path + ": malformed JSON (" + std::string(e.what()) + ") — fix the syntax");
   }
+  if (!duplicate.empty()) throw UsageError(path + ": key '" + duplicate + "' appears more than once — keep one");
   if (!c.j.is_object()) throw UsageError(path + ": an experiment config must be a JSON object");
   for (auto& [k, v] : c.j.items()) {
     (void)v;
@@ -95,24 +146,72 @@ Config load_config(const std::string& path, const std::set<std::string>& allowed
 }
 
 // The model spec of the experiment: the zoo file plus "model_overrides", written beside the results.
-std::string write_model(const Config& c, const fs::path& out) {
-  const std::string model = c.resolve(c.need("model").get<std::string>());
+// Checked (parse_spec) before anything is written.
+nlohmann::json experiment_model(const Config& c) {
+  const auto& v = c.need("model");
+  if (!v.is_string()) c.fail("model", "must be the path of a model spec JSON");
+  const std::string model = c.resolve(v.get<std::string>());
+  std::error_code ec;
+  if (!fs::is_regular_file(model, ec)) c.fail("model", model + (fs::exists(model, ec) ? " is not a file" : " does not exist"));
   std::ifstream in(model);
   if (!in) c.fail("model", "cannot read " + model);
-  nlohmann::json m;
-  try {
-    m = parse_json(in);
-  } catch (const nlohmann::json::exception& e) {
-    c.fail("model", model + " is not a model spec: malformed JSON (" + std::string(e.what()) + ")");
-  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  (void)parse_spec(text.str(), model);  // the file itself, with its own line and column on errors
+  nlohmann::json m = nlohmann::json::parse(text.str());
   if (c.j.contains("model_overrides")) {
     if (!c.j["model_overrides"].is_object()) c.fail("model_overrides", "must be an object of model-spec keys");
-    for (auto& [k, v] : c.j["model_overrides"].items()) m[k] = v;
+    for (auto& [k, val] : c.j["model_overrides"].items()) m[k] = val;
   }
   if (!m.contains("name")) m["name"] = fs::path(model).stem().string();
+  (void)parse_spec(m, c.path + " (model with model_overrides)");
+  return m;
+}
+
+std::string write_model(const nlohmann::json& m, const fs::path& out) {
   const std::string path = (out / "model.json").string();
-  std::ofstream(path) << m.dump(2) << "\n";
+  std::ofstream f(path);
+  f << m.dump(2) << "\n";
+  f.close();
+  if (!f) throw UsageError("cannot write " + path + " — check the folder and the free space");
   return path;
+}
+
+// Every key of the config, before the training stage (which can take hours) starts.
+void check_config(const Config& c, const std::string& kind) {
+  (void)c.get<uint64_t>("seed", 1);
+  c.integer("threads", 0, 0, 1024);
+  c.integer("settle", 0, 0, 1000000);
+  c.integer("jobs", 2, 1, 1024);
+  c.integer("resolution", 96, 8, 4096);
+  const std::string protocol = c.get<std::string>("protocol", "pvm");
+  if (protocol != "pvm" && protocol != "otb") c.fail("protocol", "must be 'pvm' (the paper's) or 'otb'");
+  (void)c.get<bool>("reference_baselines", false);
+  (void)c.get<std::string>("description", "");
+  for (const std::string& name : split_tracker_list(c.get<std::string>("trackers", kDefaultTrackers))) {
+    try {
+      (void)make_tracker(name);
+    } catch (const Error& e) {
+      c.fail("trackers", e.what());
+    }
+  }
+  (void)c.paths("test");
+  (void)c.steps("snapshots");
+  if (kind == "exp1") {
+    (void)c.paths("train");
+    if (c.j.contains("supervised_rate")) Config::rate(c, "supervised_rate", c.j["supervised_rate"]);
+  } else {
+    (void)c.paths("pretrain");
+    (void)c.paths("prime");
+    if (c.j.contains("prime_rates")) {
+      const auto& v = c.j["prime_rates"];
+      if (!v.is_array() || v.empty()) c.fail("prime_rates", "must list at least one rate");
+      for (const auto& r : v) Config::rate(c, "prime_rates", r);
+    }
+    c.integer("prime_steps", 100000, 1, int64_t{1} << 62);
+  }
+  if (c.j.contains("out") && (!c.j["out"].is_string() || c.j["out"].get<std::string>().empty()))
+    c.fail("out", "must be the path of the output folder");
 }
 
 std::string snapshot_name(int64_t step, int64_t last, const fs::path& dir) {
@@ -163,15 +262,21 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
                      "pretraining, then readout-only priming)");
   }
   const Config c = load_config(config_path, allowed);
+  check_config(c, kind);
+  const nlohmann::json model_spec = experiment_model(c);
   const fs::path out = out_override.empty()
                            ? fs::path(c.j.contains("out") ? c.resolve(c.get<std::string>("out", ""))
                                                           : "runs/" + kind + "_" + fs::path(config_path).stem().string())
                            : fs::path(out_override);
-  fs::create_directories(out);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec || !fs::is_directory(out))
+    throw UsageError("cannot create the output folder '" + out.string() + "'" + (ec ? ": " + ec.message() : "") +
+                     " — choose another \"out\" (or --out)");
   const std::vector<int64_t> snaps = c.steps("snapshots");
   const int64_t last = snaps.back();
-  const std::string baselines = c.get<std::string>("trackers", "csrt,kcf,mil,tld,null,center,gt_perturbed,hs,uv");
-  const std::string model = write_model(c, out);
+  const std::string baselines = c.get<std::string>("trackers", kDefaultTrackers);
+  const std::string model = write_model(model_spec, out);
 
   TrainOptions t;
   t.seed = c.get<uint64_t>("seed", 1);

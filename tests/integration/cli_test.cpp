@@ -212,6 +212,20 @@ TEST(CliBadInput, ModelsTooLargeFailCleanly) {
   expect_clean_failure(r, "--threads -2");
 }
 
+// Every usage error exits 2, those CLI11 finds while parsing too (they had CLI11's own codes, 104-114).
+TEST(CliBadInput, ParseErrorsExitTwo) {
+  for (const char* args : {"train --steps abc", "train --bogus", "nosuchcmd", "info", "train --steps 1 --steps 2"}) {
+    Result r = pvm(args);
+    EXPECT_EQ(r.code, 2) << args << ": " << r.out;
+  }
+  EXPECT_EQ(pvm("--help").code, 0);
+  EXPECT_EQ(pvm("train --help").code, 0);
+  // Steps past 2^62 (a resumed step counter would overflow).
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data x --steps 9223372036854775807");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("at most 4611686018427387904"), std::string::npos) << r.out;
+}
+
 TEST(CliBadInput, MissingDataPath) {
   std::string dir = temp_dir("bad_data");
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nope.mp4 --steps 5 --out " + dir);

@@ -135,6 +135,11 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_NE(out.find("--threads"), std::string::npos) << out;
   EXPECT_NE(pvm("bench-speed --model tiny --seconds 0", out), 0);
   EXPECT_NE(out.find("--seconds"), std::string::npos) << out;
+  // Once a hang (inf), a silent run (nan) and an abort from std::thread (100000 threads).
+  for (const char* bad : {"--seconds inf", "--seconds nan", "--threads 100000", "--repeats 100000"}) {
+    EXPECT_EQ(pvm(std::string("bench-speed --model tiny ") + bad, out), 2) << bad << ": " << out;
+    EXPECT_NE(out.find(std::string(bad).substr(0, std::string(bad).find(' '))), std::string::npos) << out;
+  }
   // --hidden is checked as the key in the file would be (0 once meant "no override", 100000 an
   // internal error from a vector larger than max_size()).
   EXPECT_EQ(pvm("bench-speed --model tiny --hidden 0", out), 2);

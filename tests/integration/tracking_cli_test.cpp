@@ -105,6 +105,19 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   r = pvm_cmd("train --model " + tiny + " --supervised --data " + seq + "/frames --steps 5 --out " + dir + "/y");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("no labels"), std::string::npos) << r.out;
+  // A rate of 0 is honoured (it once fell back to the spec's); negative and NaN rates are refused.
+  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --supervised --supervised-rate 0 --data " + seq +
+              " --steps 5 --out " + dir + "/zero");
+  ASSERT_EQ(r.code, 0) << r.out;
+  info = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/zero/final.pvm").out);
+  EXPECT_EQ(info["learning"]["readout_lr"].get<double>(), 0.0);
+  for (const char* bad : {"-1", "nan"}) {
+    r = pvm_cmd("train --model " + tiny + " --supervised --supervised-rate " + bad + " --data " + seq +
+                " --steps 5 --out " + dir + "/neg");
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("--supervised-rate"), std::string::npos) << r.out;
+  }
+  EXPECT_FALSE(fs::exists(dir + "/neg/final.pvm"));
 }
 
 TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
@@ -162,6 +175,29 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--max-frames -5: give a number of frames >= 1"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir + "/b2.csv"));
+  r = pvm_cmd("track --snapshot " + dir + "/t/final.pvm --data " + dir + "/clip.avi --resolution 0");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--resolution 0 is outside 8..4096"), std::string::npos) << r.out;
+  // bench: bad numbers, one sequence given twice, an output folder blocked by a file: all before any work.
+  struct Bad {
+    std::string args, part;
+  };
+  const Bad bads[] = {{" --resolution 100000", "--resolution 100000 is outside"},
+                      {" --settle -1", "--settle -1"},
+                      {" --jobs 0", "--jobs 0"},
+                      {" --data " + test, "two sequences are both named"}};
+  for (const Bad& b : bads) {
+    r = pvm_cmd("bench --trackers null --data " + test + b.args + " --out " + dir + "/bad");
+    EXPECT_EQ(r.code, 2) << b.args << ": " << r.out;
+    EXPECT_NE(r.out.find(b.part), std::string::npos) << r.out;
+  }
+  EXPECT_FALSE(fs::exists(dir + "/bad/summary.json"));
+  fs::create_directories(dir + "/blocked/results");
+  std::ofstream(dir + "/blocked/results/null") << "x";
+  r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("cannot create the output folder"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("internal error"), std::string::npos) << r.out;
   // Unknown tracker and missing snapshot: clear errors before any work.
   r = pvm_cmd("bench --trackers csrt,nosuch --data " + test + " --out " + dir + "/c");
   EXPECT_NE(r.code, 0);

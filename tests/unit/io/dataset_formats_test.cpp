@@ -461,6 +461,20 @@ TEST(DatasetFolder, SubFoldersAreSequencesSortedByName) {
   EXPECT_EQ(seqs[2].name, "Zeta");
 }
 
+// Symbolic links back up the tree: each folder is read once (one such link loaded the sequence 41
+// times, two never finished).
+TEST(DatasetFolder, SymlinkCyclesAreWalkedOnce) {
+  fs::path root = pvm::test::temp_dir("dataset_cycle");
+  write_frames(root / "Seq" / "img", 2, "%04d.jpg");
+  write_file(root / "Seq" / "groundtruth_rect.txt", "1,1,2,2\n1,1,2,2\n");
+  fs::create_directory_symlink(".", root / "a");
+  fs::create_directory_symlink(".", root / "b");
+  fs::create_directory_symlink("..", root / "Seq" / "up");
+  std::vector<Sequence> seqs = pvm::load_sequences(root.string());
+  ASSERT_EQ(seqs.size(), 1u);
+  EXPECT_EQ(seqs[0].name, "Seq");
+}
+
 TEST(DatasetFolder, NoSequenceListsTheFormats) {
   fs::path root = pvm::test::temp_dir("nothing");
   write_file(root / "readme.txt", "hello");

@@ -316,6 +316,50 @@ TEST(NetworkSnapshot, SplitSnapshotsConvertAndResumeBitExactly) {
   EXPECT_EQ(lite2.net->params(), lite.net->params());
 }
 
+// Metadata values a writer never produces, in a file whose checksum holds (hand-edited): each is a
+// SnapshotError naming it. A negative step once indexed the state ring out of bounds.
+TEST(NetworkSnapshot, OutOfRangeMetadataIsRefused) {
+  const std::string dir = test::temp_dir("netsnap_range");
+  Network net(tiny(), 1, 1);
+  run(net, 0, 3);
+  save_network(dir + "/a.pvm", net);
+  const SnapshotContents c = read_snapshot_file(dir + "/a.pvm");
+  std::vector<TensorView> views;
+  for (const Tensor& t : c.tensors) views.push_back({t.name, t.dtype, t.shape, t.bytes.data()});
+  struct Case {
+    const char* pointer;
+    nlohmann::json value;
+    const char* part;
+  };
+  const Case cases[] = {
+      {"/step", -5, "step = -5 is out of range"},
+      {"/step", int64_t{9223372036854775807}, "step = 9223372036854775807 is out of range"},
+      {"/learning/readout_lr", -1.0, "readout learning rate is negative"},
+      {"/learning/layer_lr/0", -0.5, "a layer learning rate is negative"},
+      {"/run", "x", "'run' section is not an object"},
+      {"/run/data", "clip.avi", "run.data is not a list of paths"},
+      {"/run/data", nlohmann::json::array({1, 2}), "run.data is not a list of paths"},
+      {"/run/frames_delivered", "x", "run.frames_delivered is not a frame count"},
+      {"/run/frames_delivered", -3, "run.frames_delivered is not a frame count"},
+      {"/run/repeat_next_frame", "x", "run.repeat_next_frame is not true or false"},
+  };
+  for (const Case& k : cases) {
+    nlohmann::json meta = c.meta;
+    meta.erase("state_hash");
+    if (!meta.contains("run")) meta["run"] = nlohmann::json::object();
+    meta[nlohmann::json::json_pointer(k.pointer)] = k.value;
+    write_snapshot_file(dir + "/b.pvm", meta, views);
+    for (bool inference_only : {false, true}) {
+      try {
+        load_network(dir + "/b.pvm", 1, NetworkOptions{.inference_only = inference_only});
+        ADD_FAILURE() << "loaded " << k.pointer << " = " << k.value.dump();
+      } catch (const SnapshotError& e) {
+        EXPECT_NE(std::string(e.what()).find(k.part), std::string::npos) << e.what();
+      }
+    }
+  }
+}
+
 // A layout this pvm does not know is refused with the fix.
 TEST(NetworkSnapshot, UnknownParamLayoutIsRefused) {
   const std::string dir = test::temp_dir("netsnap_layout");

@@ -39,6 +39,17 @@ TEST(SpecErrors, MalformedJsonNamesLineAndColumn) {
   EXPECT_HAS(error_of("{\"tau\": 0.98\n"), "model_zoo/x.json:2:1: malformed JSON");
 }
 
+// Read without building a tree too deep to print (70000 levels overflowed the stack), and a number no
+// double holds is named.
+TEST(SpecErrors, DeepNestingAndHugeNumbers) {
+  const std::string deep = "{\"layer_shapes\": " + std::string(70000, '[') + std::string(70000, ']') + "}";
+  EXPECT_HAS(error_of(deep), "model_zoo/x.json: malformed JSON: arrays or objects nested more than 64 levels deep");
+  EXPECT_HAS(error_of(R"({"steps": 1e400})"), "model_zoo/x.json: malformed JSON: number overflow parsing '1e400'");
+  const std::string shallow = error_of(R"({"layer_shapes": [[[[[[[[[[1]]]]]]]]]]})");  // a type error, not depth
+  EXPECT_HAS(shallow, "layer_shapes");
+  EXPECT_FALSE(contains(shallow, "nested more than")) << shallow;
+}
+
 TEST(SpecErrors, TopLevelMustBeAnObject) {
   const std::string m = error_of("[1, 2]");
   EXPECT_EQ(m.rfind(kSrc, 0), 0u) << m;
