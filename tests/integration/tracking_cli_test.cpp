@@ -275,6 +275,66 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   EXPECT_NE(r.out.find("unknown key 'snapshot'"), std::string::npos) << r.out;
 }
 
+// Every key is checked before the training stage (which takes hours on the shipped configs), and
+// nothing is created for a config that fails; these were internal errors, silent runs or late errors.
+TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
+  const std::string seq = make_labeled("exp_bad_seq", 10, 0);
+  const std::string dir = temp_dir("exp_bad");
+  const nlohmann::json good = {{"model", source_path("model_zoo/tiny.json")}, {"snapshots", {5}},
+                               {"train", {seq}}, {"test", {seq}}, {"out", dir + "/out"}};
+  struct Case {
+    nlohmann::json change;
+    const char* part;
+    int code;
+  };
+  const Case cases[] = {
+      {{{"model", 5}}, "key 'model': must be the path of a model spec JSON", 2},
+      {{{"model", dir}}, "is not a file", 2},
+      {{{"model_overrides", {{"hidden_block_size", 65536}}}}, "hidden size of 4294967296", 1},
+      {{{"trackers", "csrt,bogus"}}, "key 'trackers': unknown tracker 'bogus'", 2},
+      {{{"threads", -3}}, "key 'threads': -3 is outside 0..1024", 2},
+      {{{"threads", 3000000000LL}}, "key 'threads'", 2},
+      {{{"settle", -4}}, "key 'settle'", 2},
+      {{{"jobs", -1}}, "key 'jobs'", 2},
+      {{{"resolution", 0}}, "key 'resolution'", 2},
+      {{{"protocol", "vot"}}, "key 'protocol'", 2},
+      {{{"supervised_rate", -1}}, "key 'supervised_rate': must hold learning rates", 2},
+      {{{"out", ""}}, "key 'out': must be the path of the output folder", 2},
+      {{{"out", "/proc/no/such"}}, "cannot create the output folder", 2},
+  };
+  for (const Case& k : cases) {
+    nlohmann::json c = good;
+    for (auto& [key, v] : k.change.items()) c[key] = v;
+    std::ofstream(dir + "/c.json") << c.dump();
+    Result r = pvm_cmd("experiment exp1 --config " + dir + "/c.json");
+    EXPECT_EQ(r.code, k.code) << c.dump() << ": " << r.out;
+    EXPECT_NE(r.out.find(k.part), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("internal error"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(dir + "/out")) << c.dump();
+  }
+  nlohmann::json c2 = good;
+  c2.erase("train");
+  c2["pretrain"] = {seq};
+  c2["prime"] = {seq};
+  for (const auto& [key, v] : std::vector<std::pair<std::string, nlohmann::json>>{
+           {"prime_rates", {-1}}, {"prime_rates", {0.1, "x"}}, {"prime_steps", 0}, {"prime_steps", 9223372036854775807LL}}) {
+    nlohmann::json c = c2;
+    c[key] = v;
+    std::ofstream(dir + "/c.json") << c.dump();
+    Result r = pvm_cmd("experiment exp2 --config " + dir + "/c.json");
+    EXPECT_EQ(r.code, 2) << c.dump() << ": " << r.out;
+    EXPECT_NE(r.out.find("key '" + key + "'"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(dir + "/out")) << c.dump();
+  }
+  std::ofstream(dir + "/dup.json") << R"({"snapshots": [5], "snapshots": [6]})";
+  Result r = pvm_cmd("experiment exp1 --config " + dir + "/dup.json");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("key 'snapshots' appears more than once"), std::string::npos) << r.out;
+  r = pvm_cmd("experiment exp1 --config " + dir);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is not a file"), std::string::npos) << r.out;
+}
+
 }  // namespace
 
 namespace {
