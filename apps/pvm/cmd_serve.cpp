@@ -9,7 +9,9 @@
 #include <opencv2/videoio.hpp>
 
 #include "commands.h"
+#include "pending_file.h"
 #include "pvm/errors.h"
+#include "pvm/stop_signals.h"
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/serve_panels.h"
@@ -55,12 +57,17 @@ int cmd_render(const RenderOptions& o) {
   const int settle = o.settle > 0 ? o.settle : spec.settle_steps;
   const int side = topo.input_size, ch = topo.input_channels;
   auto src = open_frame_source(o.data);
+  // The video and the stills whole or not at all (pending_file.h); SIGINT/SIGTERM end the loop at a frame
+  // boundary and keep what was rendered.
+  PendingFile video_file(o.out);
+  PendingFiles still_files;
+  StopSignals stop;
   cv::VideoWriter vw;
   cv::Mat raw, conv, input;
   std::vector<std::vector<float>> prev;
   const int64_t trained = net.steps_done();
   int64_t i = 0, stills = 0;
-  for (; (o.max_frames <= 0 || i < o.max_frames) && src->read(raw); ++i) {
+  for (; stop.signal() == 0 && (o.max_frames <= 0 || i < o.max_frames) && src->read(raw); ++i) {
     if (ch == 1 && raw.channels() == 3)
       cv::cvtColor(raw, conv, cv::COLOR_BGR2GRAY);
     else if (ch == 3 && raw.channels() == 1)
@@ -81,20 +88,27 @@ int cmd_render(const RenderOptions& o) {
     if (!vw.isOpened()) {
       const int fourcc = out.extension() == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
                                                    : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
-      vw.open(o.out, fourcc, o.fps, m.size());
+      vw.open(video_file.path(), fourcc, o.fps, m.size());
       if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out + " — check the folder and the extension");
     }
     vw.write(m);
     if (o.png_every > 0 && i % o.png_every == 0) {
       const fs::path png = out.parent_path() / fmt::format("{}_{:06d}.png", out.stem().string(), i);
+      still_files.add(png.string());
       if (!cv::imwrite(png.string(), m)) throw UsageError("cannot write " + png.string() + " — check the folder");
       ++stills;
     }
   }
   if (i == 0) throw DataError(o.data + ": yielded no frame");
   vw.release();
+  video_file.commit();
+  still_files.commit();
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
+  if (const int sig = stop.signal()) {
+    std::printf("pvm render: stopped by signal %d after %lld frames\n", sig, static_cast<long long>(i));
+    return 128 + sig;
+  }
   return 0;
 }
 

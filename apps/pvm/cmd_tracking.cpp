@@ -1,6 +1,8 @@
 // `pvm bench`, `pvm track` and `pvm data check`: the tracking side of the command line.
 #include "cmd_tracking.h"
 
+#include "pending_file.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
@@ -20,6 +22,7 @@
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 #include "pvm/serve.h"
+#include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
 
@@ -219,9 +222,13 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   const Network& net = tracker.network();
   const int in_side = net.topology().input_size;
   cv::Mat seen;
+  // Written whole or not at all (pending_file.h); SIGINT/SIGTERM (a camera runs until stopped) end the
+  // loop at a frame boundary, and what was tracked is kept.
+  StopSignals stop;
+  PendingFile csv_file(o.out_csv), video_file(o.out_video);
   std::ofstream csv;
   if (!o.out_csv.empty()) {
-    csv.open(o.out_csv);
+    csv.open(csv_file.path());
     if (!csv) throw UsageError("cannot write " + o.out_csv + " — choose a writable --out");
     csv << "frame,x,y,w,h,score\n";
   }
@@ -229,7 +236,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   cv::Mat raw, img;
   int64_t i = 0, found = 0;
   bool finished = false;
-  for (; source->read(raw) && (o.max_frames <= 0 || i < o.max_frames); ++i) {
+  for (; stop.signal() == 0 && source->read(raw) && (o.max_frames <= 0 || i < o.max_frames); ++i) {
     if (hook && !hook->at_boundary(net.steps_done())) {
       finished = true;
       break;
@@ -269,7 +276,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
       cv::addWeighted(base, 0.65, heat_color, 0.35, 0.0, overlay);
       if (native) cv::rectangle(overlay, cv::Rect(native->x, native->y, native->w, native->h), {0, 255, 0}, 2);
       if (!vw.isOpened()) {
-        vw.open(o.out_video, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, overlay.size());
+        vw.open(video_file.path(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, overlay.size());
         if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out_video + " — check the path");
       }
       vw.write(overlay);
@@ -277,9 +284,22 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   }
   if (hook) hook->on_end(net.steps_done(), "", finished);
   if (i == 0 && !finished) throw DataError(o.data + ": yielded no frame");
+  if (csv.is_open()) {
+    csv.close();
+    if (!csv) throw UsageError("cannot write " + o.out_csv + " — check the free space");
+    csv_file.commit();
+  }
+  if (vw.isOpened()) {
+    vw.release();
+    video_file.commit();
+  }
   std::printf("pvm track: %lld frames, target found in %lld; %s%s\n", static_cast<long long>(i),
               static_cast<long long>(found), o.out_csv.empty() ? "" : ("boxes: " + o.out_csv + " ").c_str(),
               o.out_video.empty() ? "" : ("video: " + o.out_video).c_str());
+  if (const int sig = stop.signal()) {
+    std::printf("pvm track: stopped by signal %d after %lld frames\n", sig, static_cast<long long>(i));
+    return 128 + sig;
+  }
   return 0;
 }
 

@@ -19,6 +19,7 @@
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/schedule.h"
+#include "pvm/stop_signals.h"
 #include "train/feeds.h"
 
 namespace fs = std::filesystem;
@@ -26,33 +27,6 @@ namespace fs = std::filesystem;
 namespace pvm {
 
 namespace {
-
-std::atomic<int> g_stop_signal{0};
-
-extern "C" void on_stop_signal(int sig) { g_stop_signal.store(sig); }
-
-// Installs SIGINT/SIGTERM handlers for the lifetime of the object; the loop polls the flag at step
-// boundaries, so a snapshot being written is always finished first.
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop_signal.store(0);
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    sa.sa_flags = 0;
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~StopSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  int signal() const { return g_stop_signal.load(); }
-
- private:
-  struct sigaction old_int_ {}, old_term_ {};
-};
 
 void ensure_writable_dir(const std::string& dir) {
   std::error_code ec;

@@ -293,6 +293,47 @@ TEST(CliBadInput, DiskFullWhileWritingSnapshotLeavesNoPartialFile) {
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
+// pvm track writes its boxes and video whole or not at all: a frame that fails to decode part way leaves
+// neither (it left a few rows and a short video); SIGINT (how a camera run ends) keeps what was tracked.
+TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
+  std::string frames = make_frames("track_whole_frames", 40);
+  std::string dir = temp_dir("track_whole");
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " +
+                dir + "/t")
+                .code,
+            0);
+  std::ofstream(frames + "/zzzz_bad.png") << "not an image";
+  Result r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/b.csv --video " +
+                 dir + "/b.mp4");
+  expect_clean_failure(r, "zzzz_bad.png");
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_TRUE(fs::is_directory(e.path())) << e.path();
+  fs::remove(frames + "/zzzz_bad.png");
+
+  pid_t pid = fork();
+  if (pid == 0) {
+    std::string out = dir + "/log.txt";
+    freopen(out.c_str(), "w", stdout);
+    freopen(out.c_str(), "a", stderr);
+    execl(kPvm.c_str(), kPvm.c_str(), "track", "--snapshot", (dir + "/t/final.pvm").c_str(), "--data", frames.c_str(),
+          "--settle", "2000", "--out", (dir + "/s.csv").c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // The partial file exists once the handlers are in place.
+  for (int i = 0; i < 1200 && !fs::exists(dir + "/s.partial.csv"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal";
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  std::ifstream csv(dir + "/s.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "frame,x,y,w,h,score");
+  EXPECT_FALSE(fs::exists(dir + "/s.partial.csv"));
+}
+
 TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {
   std::string frames = make_frames("sigint_frames", 10);
   std::string dir = temp_dir("sigint");

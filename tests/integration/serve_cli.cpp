@@ -403,6 +403,17 @@ TEST(ServeCli, RenderWritesTheMosaicVideoAndStills) {
     EXPECT_NE(o.find(std::string(bad).substr(1) + ":"), std::string::npos) << o;
   }
   EXPECT_FALSE(fs::exists(out + "/neg.mp4"));
+  // A frame that fails to decode part way: neither the video nor the stills written before it remain.
+  const std::string broken = make_frames("render_broken_frames", 12);
+  { std::ofstream(broken + "/zzzz_bad.png") << "not an image"; }
+  const std::string dir = temp_dir("render_broken_out");
+  EXPECT_EQ(run_command(kPvm + " render --snapshot " + out + "/final.pvm --data " + broken + " --out " + dir +
+                            "/m.mp4 --png-every 2 --settle 1",
+                        o),
+            1)
+      << o;
+  EXPECT_NE(o.find("zzzz_bad.png"), std::string::npos) << o;
+  EXPECT_TRUE(fs::is_empty(dir)) << o;
 }
 
 TEST(ServeCli, TrackWithADashboardServesThePanelsAndRefusesLearningCommands) {

@@ -1,0 +1,40 @@
+// SIGINT and SIGTERM as a request to stop at the next boundary (a training step, a tracked frame), so
+// that whatever is being written is finished first: a loop polls signal() and ends cleanly.
+#pragma once
+#include <signal.h>
+
+#include <atomic>
+
+namespace pvm {
+
+namespace detail {
+inline std::atomic<int> g_stop_signal{0};
+extern "C" inline void pvm_on_stop_signal(int sig) { g_stop_signal.store(sig); }
+}  // namespace detail
+
+// Installs the handlers for its lifetime (the previous ones come back after).
+class StopSignals {
+ public:
+  StopSignals() {
+    detail::g_stop_signal.store(0);
+    struct sigaction sa {};
+    sa.sa_handler = detail::pvm_on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = 0;
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  // The signal received (SIGINT, SIGTERM), or 0.
+  int signal() const { return detail::g_stop_signal.load(); }
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {};
+};
+
+}  // namespace pvm
