@@ -34,12 +34,12 @@ struct RenderOptions {
 int cmd_render(const RenderOptions& o) {
   if (o.settle < 0) throw UsageError("--settle must be >= 1 (or leave it out for the spec's settle_steps)");
   if (o.png_every < 0) throw UsageError("--png-every must be a positive frame interval (0 = no stills)");
-  if (!(o.fps > 0 && o.fps <= 240)) throw UsageError("--fps must be in (0, 240]");
+  if (!(o.fps >= 1 && o.fps <= 240)) throw UsageError("--fps must be in [1, 240] frames per second");
   if (o.threads < 0)
     throw UsageError("--threads " + std::to_string(o.threads) + ": give a number of worker threads >= 1");
   if (o.max_frames < 0)
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
-                     ": give a number of frames >= 1 (or leave it out for all)");
+                     ": give a number of frames >= 1 (0, or leaving it out, means all)");
   const fs::path out(o.out);
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");

@@ -313,7 +313,7 @@ static void check_track_options(const TrackOptions& o) {
     throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
   if (o.max_frames < 0)
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
-                     ": give a number of frames >= 1 (or leave it out for all)");
+                     ": give a number of frames >= 1 (0, or leaving it out, means all)");
 }
 
 int cmd_track(const TrackOptions& o) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -24,7 +25,8 @@
 namespace {
 
 int cmd_info(const std::string& path, bool json) {
-  if (pvm::looks_like_snapshot(path)) {
+  // By content, or by name: a missing or truncated .pvm is reported as a snapshot, not as a model spec.
+  if (pvm::looks_like_snapshot(path) || std::filesystem::path(path).extension() == ".pvm") {
     nlohmann::json s = pvm::snapshot_summary(path);
     if (json) {
       std::cout << s.dump(2) << "\n";
@@ -180,6 +182,11 @@ int main(int argc, char** argv) {
     for (const auto& c : more)
       if (*c.sub) return c.run();
     if (*train) {
+      if (supervised_rate->count() > 0 && !topt.supervised)
+        throw pvm::UsageError("--supervised-rate sets the readout learning rate of --supervised training: add "
+                              "--supervised (and labeled --data), or drop --supervised-rate");
+      if (topt.frozen && topt.supervised)
+        throw pvm::UsageError("--frozen turns all learning off, so --supervised would teach nothing: drop one of them");
       if (supervised_rate->count() > 0 &&
           !(std::isfinite(topt.supervised_rate_override) && topt.supervised_rate_override >= 0))
         throw pvm::UsageError(fmt::format("--supervised-rate {}: give a learning rate >= 0, e.g. 0.00001",

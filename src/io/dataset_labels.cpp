@@ -32,14 +32,17 @@ std::string lower(std::string s) {
 
 bool is_nan_token(const std::string& t) { return lower(t) == "nan"; }
 
-// A number written in decimal (locale-independent); NaN tokens are handled by the callers.
+// A number written in decimal (locale-independent); NaN tokens are handled by the callers. A coordinate
+// beyond ten million pixels is no coordinate (and would not fit the int of a box).
+constexpr double kMaxCoordinate = 1e7;
+
 bool parse_number(const std::string& t, double& v) {
   if (t.empty()) return false;
   const char* b = t.data();
   const char* e = t.data() + t.size();
   if (*b == '+') ++b;
   auto [p, ec] = std::from_chars(b, e, v);
-  return ec == std::errc() && p == e && std::isfinite(v);
+  return ec == std::errc() && p == e && std::isfinite(v) && std::fabs(v) <= kMaxCoordinate;
 }
 
 bool parse_int(const std::string& t, int& v) {

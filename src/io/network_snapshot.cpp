@@ -211,7 +211,8 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
       }
       // The file always holds weights and momenta; an inference-only network takes the weights.
       const size_t need = i == 0 ? stored_params_size(net, layout) : dst->size();
-      if (t.dtype != DType::kF32 || t.element_count() != static_cast<int64_t>(need)) {
+      if (t.dtype != DType::kF32) throw bad(std::string("tensor '") + kTensors[i] + "' is not float32");
+      if (t.element_count() != static_cast<int64_t>(need)) {
         throw SnapshotError(path + ": tensor '" + kTensors[i] + "' has " + std::to_string(t.element_count()) +
                             " values but the model in its metadata needs " + std::to_string(need) +
                             " (wrong model) — the snapshot does not match its own spec; use another snapshot");

@@ -220,6 +220,24 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   }
   EXPECT_EQ(pvm("--help").code, 0);
   EXPECT_EQ(pvm("train --help").code, 0);
+  // Options that contradict each other, or mean nothing without another.
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  Result c = pvm("train --model " + tiny + " --data x --steps 1 --supervised-rate 0.1");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("add --supervised"), std::string::npos) << c.out;
+  c = pvm("train --model " + tiny + " --data x --steps 1 --supervised --frozen");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("--frozen turns all learning off"), std::string::npos) << c.out;
+  // A .pvm that is missing or too short is named as a snapshot, not as a model spec.
+  const std::string dir = temp_dir("info_pvm");
+  c = pvm("info " + dir + "/none.pvm");
+  EXPECT_EQ(c.code, 1) << c.out;
+  EXPECT_EQ(c.out.find("model spec"), std::string::npos) << c.out;
+  std::ofstream(dir + "/short.pvm") << "PVM";
+  c = pvm("info " + dir + "/short.pvm");
+  EXPECT_EQ(c.code, 1) << c.out;
+  EXPECT_EQ(c.out.find("malformed JSON"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("short.pvm"), std::string::npos) << c.out;
   // Steps past 2^62 (a resumed step counter would overflow).
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data x --steps 9223372036854775807");
   EXPECT_EQ(r.code, 2) << r.out;

@@ -146,6 +146,29 @@ TEST(DatasetOtb, UnparsableLineNamesFileAndLine) {
   EXPECT_NE(msg.find("1,one,2,2"), std::string::npos) << msg;
 }
 
+// Coordinates no int holds (once converted with undefined behaviour: x = -1, or an "inverted" box) are
+// unparsable lines, named with the file and line, in every format.
+TEST(DatasetLabels, CoordinatesBeyondTenMillionAreUnparsable) {
+  const fs::path root = pvm::test::temp_dir("labels_huge");
+  struct Case {
+    const char* folder;
+    const char* file;
+    const char* line;
+  };
+  const Case cases[] = {{"otb", "groundtruth_rect.txt", "99999999999999999999,3,10,10"},
+                        {"otb2", "groundtruth_rect.txt", "1,1,3000000000,10"},
+                        {"vot", "groundtruth.txt", "1,1,3e9,1,3e9,5,1,5"},
+                        {"tld", "gt.txt", "1,1,3e9,3e9"}};
+  for (const Case& c : cases) {
+    const fs::path dir = root / c.folder / "Seq";
+    write_frames(std::string(c.folder).rfind("otb", 0) == 0 ? dir / "img" : dir, 2, "%08d.jpg");
+    write_file(dir / c.file, std::string("1,1,2,2\n") + c.line + "\n");
+    const std::string msg = error_of(dir.string());
+    EXPECT_NE(msg.find((dir / c.file).string() + ":2:"), std::string::npos) << msg;
+    EXPECT_NE(msg.find(c.line), std::string::npos) << msg;
+  }
+}
+
 TEST(DatasetVot, PolygonBecomesTheCoveringBoxAndNanIsAbsent) {
   fs::path dir = fs::path(pvm::test::temp_dir("vot")) / "ball";
   write_frames(dir / "imgs", 4, "%08d.jpg");

@@ -360,6 +360,33 @@ TEST(NetworkSnapshot, OutOfRangeMetadataIsRefused) {
   }
 }
 
+// A tensor of the right size in the wrong type says so (it said "has N values but needs N").
+TEST(NetworkSnapshot, WrongTensorTypeIsNamed) {
+  const std::string dir = test::temp_dir("netsnap_dtype");
+  Network net(tiny(), 1, 1);
+  run(net, 0, 3);
+  save_network(dir + "/a.pvm", net);
+  SnapshotContents c = read_snapshot_file(dir + "/a.pvm");
+  c.meta.erase("state_hash");
+  std::vector<double> wide(c.get("params").element_count());
+  std::vector<TensorView> views;
+  for (const Tensor& t : c.tensors) {
+    if (t.name == "params")
+      views.push_back({t.name, DType::kF64, t.shape, wide.data()});
+    else
+      views.push_back({t.name, t.dtype, t.shape, t.bytes.data()});
+  }
+  write_snapshot_file(dir + "/b.pvm", c.meta, views);
+  for (bool inference_only : {false, true}) {
+    try {
+      load_network(dir + "/b.pvm", 1, NetworkOptions{.inference_only = inference_only});
+      ADD_FAILURE() << "loaded float64 params";
+    } catch (const SnapshotError& e) {
+      EXPECT_NE(std::string(e.what()).find("tensor 'params' is not float32"), std::string::npos) << e.what();
+    }
+  }
+}
+
 // A layout this pvm does not know is refused with the fix.
 TEST(NetworkSnapshot, UnknownParamLayoutIsRefused) {
   const std::string dir = test::temp_dir("netsnap_layout");
