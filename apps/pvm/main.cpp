@@ -3,10 +3,12 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/core/utils/logger.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -63,6 +65,9 @@ int main(int argc, char** argv) {
   // A write past the file-size limit then fails with EFBIG and is reported like a full disk, instead
   // of killing the process with a core dump.
   std::signal(SIGXFSZ, SIG_IGN);
+  // pvm reports every failure in one line of its own; OpenCV's log lines (a camera that does not open,
+  // a writer that fails) only came before it. PVM_OPENCV_LOG=1 brings them back.
+  if (!std::getenv("PVM_OPENCV_LOG")) cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   CLI::App app{"pvm — Predictive Vision Model: build, train and inspect PVMs (Piekniewski et al. 2016)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string(PVM_VERSION) + " (" + pvm::git_version() + ")");

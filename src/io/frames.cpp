@@ -310,7 +310,9 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
     } catch (const cv::Exception&) {
       img.release();
     }
-    if (img.empty()) throw DataError(no_frames_message(path));
+    if (img.empty())
+      throw DataError(fmt::format("{}: cannot be decoded as an image — the file is damaged or not an image; replace it",
+                                  path));
     return std::make_unique<SingleImageSource>(path, std::move(img));
   }
   return std::make_unique<VideoSource>(path);

@@ -333,7 +333,7 @@ TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
     freopen(out.c_str(), "w", stdout);
     freopen(out.c_str(), "a", stderr);
     execl(kPvm.c_str(), kPvm.c_str(), "track", "--snapshot", (dir + "/t/final.pvm").c_str(), "--data", frames.c_str(),
-          "--settle", "2000", "--out", (dir + "/s.csv").c_str(), static_cast<char*>(nullptr));
+          "--settle", "20000", "--out", (dir + "/s.csv").c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
   // The partial file exists once the handlers are in place.

@@ -343,7 +343,7 @@ TEST(FrameErrors, VideoWithoutDecodableFrames) {
 
   std::string bad_png = dir + "/bad.png";
   write_file(bad_png, "not a png");
-  expect_data_error([&] { pvm::open_frame_source(bad_png); }, {bad_png, "contains no decodable frames"});
+  expect_data_error([&] { pvm::open_frame_source(bad_png); }, {bad_png, "cannot be decoded as an image"});
 }
 
 TEST(FrameErrors, AbsentCameraAndBadCameraNumber) {
