@@ -32,6 +32,17 @@ std::string lower(std::string s) {
 
 bool is_nan_token(const std::string& t) { return lower(t) == "nan"; }
 
+// A line as it is quoted in a message: control bytes (a NUL would end the message) as \xNN, and at most
+// 200 characters.
+std::string quoted(const std::string& line) {
+  std::string out;
+  for (unsigned char ch : line.substr(0, 200)) {
+    if (ch < 0x20 && ch != '\t') out += fmt::format("\\x{:02x}", static_cast<unsigned>(ch));
+    else out += static_cast<char>(ch);
+  }
+  return line.size() > 200 ? out + "..." : out;
+}
+
 // A number written in decimal (locale-independent); NaN tokens are handled by the callers. A coordinate
 // beyond ten million pixels is no coordinate (and would not fit the int of a box).
 constexpr double kMaxCoordinate = 1e7;
@@ -264,7 +275,7 @@ void parse_csv(const std::vector<std::string>& lines, ParsedLabels& out) {
         out.problems.push_back(
             {1, fmt::format("header '{}' not understood — write 'frame,x,y,w,h' (or 'x,y,w,h' for one line a "
                             "frame in frame order)",
-                            trim(lines[0]))});
+                            quoted(trim(lines[0])))});
       }
     }
   }
@@ -291,7 +302,7 @@ void parse_csv(const std::vector<std::string>& lines, ParsedLabels& out) {
       if (!parse_int(f[0], frame) || frame < 0 || !parse_csv_box(f, 1, box)) {
         out.problems.push_back({line_no, fmt::format("cannot read '{}' — expected frame,x,y,w,h with a 0-based frame "
                                                      "number (empty x,y,w,h fields when the target is absent)",
-                                                     text)});
+                                                     quoted(text))});
         continue;
       }
       auto [it, fresh] = seen.emplace(frame, line_no);
@@ -305,7 +316,7 @@ void parse_csv(const std::vector<std::string>& lines, ParsedLabels& out) {
     } else {
       if (!parse_csv_box(f, 0, box)) {
         out.problems.push_back(
-            {line_no, fmt::format("cannot read '{}' — expected {}", text, expected_text(LabelFormat::kCsv))});
+            {line_no, fmt::format("cannot read '{}' — expected {}", quoted(text), expected_text(LabelFormat::kCsv))});
         continue;
       }
       out.rows.push_back({line_no, i - start, text, box});
@@ -348,7 +359,7 @@ ParsedLabels parse_labels(LabelFormat format, const std::string& file, const std
     }
     MaybeBox box;
     if (!parse_line_box(format, split_fields(t), box)) {
-      out.problems.push_back({i + 1, fmt::format("cannot read '{}' — expected {}", t, expected_text(format))});
+      out.problems.push_back({i + 1, fmt::format("cannot read '{}' — expected {}", quoted(t), expected_text(format))});
       continue;
     }
     out.rows.push_back({i + 1, i, t, box});

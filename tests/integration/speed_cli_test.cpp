@@ -150,7 +150,8 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_EQ(out.find("internal error"), std::string::npos) << out;
   // An unwritable --json fails before the measurement, and leaves nothing behind.
   const std::string dir = temp_dir("speed_cli_bad_json");
-  EXPECT_EQ(pvm("bench-speed --model tiny --json " + dir + "/no/such/folder/s.json", out), 2);
+  { std::ofstream(dir + "/file") << "x"; }
+  EXPECT_EQ(pvm("bench-speed --model tiny --json " + dir + "/file/s.json", out), 2);
   EXPECT_NE(out.find("cannot write --json"), std::string::npos) << out;
   EXPECT_EQ(out.find("memory bandwidth"), std::string::npos) << out;  // nothing measured
   EXPECT_EQ(pvm("bench-speed --model tiny --json " + dir, out), 2);

@@ -169,6 +169,15 @@ TEST(DatasetLabels, CoordinatesBeyondTenMillionAreUnparsable) {
   }
 }
 
+// A control byte in a line is shown, not left to cut the message short (a NUL ended it).
+TEST(DatasetLabels, ControlBytesInALineAreShownEscaped) {
+  const fs::path dir = fs::path(pvm::test::temp_dir("labels_nul")) / "Seq";
+  write_frames(dir / "img", 2, "%04d.jpg");
+  write_file(dir / "groundtruth_rect.txt", std::string("1,1,2,2\n1,\0x,2,2\n", 17));
+  const std::string msg = error_of(dir.string());
+  EXPECT_NE(msg.find("cannot read '1,\\x00x,2,2' — expected 4 numbers"), std::string::npos) << msg;
+}
+
 TEST(DatasetVot, PolygonBecomesTheCoveringBoxAndNanIsAbsent) {
   fs::path dir = fs::path(pvm::test::temp_dir("vot")) / "ball";
   write_frames(dir / "imgs", 4, "%08d.jpg");
