@@ -65,7 +65,8 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
   synth->add_option("--scenes", sa->o.scenes, "number of sequences (one seeded scene each)")->required();
   synth->add_option("--frames", sa->o.frames, "frames per sequence")->required();
   synth->add_option("--size", sa->size, "frame size: N (square) or WxH (default 96)");
-  synth->add_option("--seed", sa->o.seed, "seed: the same seed gives the same frames (default 1)");
+  synth->add_option("--seed", sa->o.seed, "seed: the same seed gives the same frames (default 1)")
+      ->check(pvm::kSeedCheck);
   synth->add_option("--out", sa->o.out, "output folder (replaced if it holds an earlier synth output)")->required();
   synth->add_option("--object", sa->object, "target object: ball (the green ball, default), box or cylinder");
   synth->add_option("--camera", sa->camera, "handheld (wandering, shaking; default) or robot (the robot's camera)");
@@ -110,7 +111,7 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                  "one run give success against training steps)")
       ->required();
   ap->add_option("--trials", aa->o.trials, "trials per tracker (default 20)");
-  ap->add_option("--seed", aa->o.seed, "seed of the trial layouts (default 1)");
+  ap->add_option("--seed", aa->o.seed, "seed of the trial layouts (default 1)")->check(pvm::kSeedCheck);
   ap->add_option("--out", aa->o.out, "output folder: summary.json, summary.csv, trials.csv, videos/")->required();
   ap->add_option("--videos", aa->o.videos, "annotated MP4s of the first K trials of each tracker (default 0)");
   ap->add_option("--size", aa->o.size, "robot camera resolution, square (default 96)");

@@ -7,6 +7,11 @@
 
 namespace pvm {
 
+// --seed: a whole number >= 0 (CLI11 would wrap a negative one around to 2^64 - 1).
+inline const CLI::Validator kSeedCheck(
+    [](std::string& v) { return !v.empty() && v[0] == '-' ? std::string("a seed is a whole number >= 0, e.g. 1") : std::string(); },
+    "SEED");
+
 struct Subcommand {
   CLI::App* sub = nullptr;   // runs when this subcommand was given
   std::function<int()> run;  // exit status; pvm::Error exceptions are reported by main()

@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
                     "and cycled (default with --resume: the snapshot's list)");
   train->add_option("--steps", topt.steps, "number of steps to run now")->required();
   train->add_option("--threads", topt.threads, "worker threads (default: all cores); results do not depend on it");
-  train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)");
+  train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->check(pvm::kSeedCheck);
   train->add_option("--out", topt.out_dir, "output folder for snapshots and train_log.csv (default runs/train)");
   train->add_option("--snapshot-every", topt.snapshot_every, "write a snapshot every K steps (default 100000)");
   train->add_option("--log-every", topt.log_every, "log (CSV, plain progress lines) every K steps (default 1000)");
@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
   bench->add_flag("--reference-baselines", bopt.reference_baselines,
                   "center tracker 20% and the reference's perturbed GT instead of the paper's 10% / ±40%");
   bench->add_flag("--videos", bopt.videos, "also write an annotated video per sequence (GT and every tracker's box)");
-  bench->add_option("--seed", bopt.seed, "seed of randomized baselines (default 1)");
+  bench->add_option("--seed", bopt.seed, "seed of randomized baselines (default 1)")->check(pvm::kSeedCheck);
 
   pvm::TrackOptions kopt;
   auto* track = app.add_subcommand("track", "Track with a trained PVM on any video or camera");

@@ -214,7 +214,8 @@ TEST(CliBadInput, ModelsTooLargeFailCleanly) {
 
 // Every usage error exits 2, those CLI11 finds while parsing too (they had CLI11's own codes, 104-114).
 TEST(CliBadInput, ParseErrorsExitTwo) {
-  for (const char* args : {"train --steps abc", "train --bogus", "nosuchcmd", "info", "train --steps 1 --steps 2"}) {
+  for (const char* args : {"train --steps abc", "train --bogus", "nosuchcmd", "info", "train --steps 1 --steps 2",
+                           "train --seed -1", "bench --seed -3", "synth --seed -1"}) {
     Result r = pvm(args);
     EXPECT_EQ(r.code, 2) << args << ": " << r.out;
   }
