@@ -67,6 +67,9 @@ struct Config {
     for (const auto& e : v) {
       if (!e.is_string()) fail(key, "must hold strings");
       out.push_back(resolve(e.get<std::string>()));
+      std::error_code ec;
+      if (!out.back().empty() && out.back().rfind("camera:", 0) != 0 && !fs::exists(out.back(), ec))
+        fail(key, out.back() + " does not exist");
     }
     return out;
   }
@@ -171,7 +174,7 @@ nlohmann::json experiment_model(const Config& c) {
 std::string write_model(const nlohmann::json& m, const fs::path& out) {
   const std::string path = (out / "model.json").string();
   std::ofstream f(path);
-  f << m.dump(2) << "\n";
+  f << m.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   f.close();
   if (!f) throw UsageError("cannot write " + path + " — check the folder and the free space");
   return path;
@@ -179,7 +182,9 @@ std::string write_model(const nlohmann::json& m, const fs::path& out) {
 
 // Every key of the config, before the training stage (which can take hours) starts.
 void check_config(const Config& c, const std::string& kind) {
-  (void)c.get<uint64_t>("seed", 1);
+  if (c.j.contains("seed") && !(c.j["seed"].is_number_unsigned() ||
+                                (c.j["seed"].is_number_integer() && c.j["seed"].get<int64_t>() >= 0)))
+    c.fail("seed", "must be a whole number from 0 to 18446744073709551615");
   c.integer("threads", 0, 0, 1024);
   c.integer("settle", 0, 0, 1000000);
   c.integer("jobs", 2, 1, 1024);

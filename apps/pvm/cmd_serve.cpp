@@ -41,6 +41,12 @@ int cmd_render(const RenderOptions& o) {
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
                      ": give a number of frames >= 1 (0, or leaving it out, means all)");
   const fs::path out(o.out);
+  {
+    std::error_code ec;
+    for (const std::string& in : {o.data, o.snapshot})
+      if (fs::exists(o.out, ec) && fs::exists(in, ec) && fs::equivalent(o.out, in, ec))
+        throw UsageError("--out " + o.out + " is one of the inputs — choose another file for the video");
+  }
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
   if (out.has_parent_path()) {

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "pending_file.h"
 #include "pvm/errors.h"
 #include "pvm/speed.h"
 #include "pvm/unit_math.h"
@@ -129,7 +130,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
                "read-modify-write\n  frozen step: 4 bytes per parameter (weights read), roofline = read\n"
                "  ('roof': the median over rounds of a step run's GB/s over the mean of that stream sampled just\n"
                "  before and just after it)\n\n";
-  std::cout << fmt::format("{:<26}{:>9}{:>9}{:>5}{:>11}{:>7}{:>6}{:>11}{:>7}{:>6}{:>11}{:>6}\n", "model", "params",
+  std::cout << fmt::format("{:<26}{:>9}{:>9}{:>5}{:>11}{:>7}{:>6}{:>13}{:>7}{:>6}{:>13}{:>6}\n", "model", "params",
                            "state", "thr", "learn st/s", "GB/s", "roof", "frozen st/s", "GB/s", "roof", "infer st/s",
                            "roof");
   for (const ModelSpec& spec : specs) {
@@ -175,10 +176,10 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       frozen_rate[t] = F.steps.steps_per_s;
       learn_frac[t] = rl;
       frozen_frac[t] = rf;
-      std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>11.1f}{:>7.1f}{:>5.0f}%", spec.name,
+      std::cout << fmt::format("{:<26}{:>8.1f}M{:>7.0f}MB{:>5}{:>11.1f}{:>7.1f}{:>5.0f}%{:>13.1f}{:>7.1f}{:>5.0f}%", spec.name,
                                params * 1e-6, full_state / 1048576.0, t, L.steps.steps_per_s, L.steps.gb_per_s, 100 * rl,
                                F.steps.steps_per_s, F.steps.gb_per_s, 100 * rf);
-      if (!o.no_inference) std::cout << fmt::format("{:>11.1f}{:>5.0f}%", I.steps.steps_per_s, 100 * ri);
+      if (!o.no_inference) std::cout << fmt::format("{:>13.1f}{:>5.0f}%", I.steps.steps_per_s, 100 * ri);
       std::cout << "\n";
       // How much the rounds moved: the lowest and highest round of each fraction.
       auto spread = [](const PairedSpeed& p) {
@@ -302,21 +303,13 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   J["process_rss_anon_bytes"] = parts.anon_bytes;
   J["process_rss_file_bytes"] = parts.file_bytes;
   if (!o.json_out.empty()) {
-    // Whole or not at all: written beside the target, then renamed over it.
-    const std::string tmp = o.json_out + ".tmp";
-    bool ok = false;
-    {
-      std::ofstream f(tmp);
-      f << J.dump(2) << "\n";
-      f.close();
-      ok = static_cast<bool>(f);
-    }
-    std::error_code ec;
-    if (ok) fs::rename(tmp, o.json_out, ec);
-    if (!ok || ec) {
-      fs::remove(tmp, ec);
-      throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
-    }
+    // Whole or not at all (pending_file.h).
+    PendingFile file(o.json_out);
+    std::ofstream f(file.path());
+    f << J.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    f.close();
+    if (!f) throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+    file.commit();
   }
   return 0;
 }

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <thread>
 
 #include <fmt/format.h>
@@ -121,6 +122,15 @@ int cmd_bench(const BenchOptions& o) {
   if (o.settle < 0)
     throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
   if (o.jobs < 1) throw UsageError(fmt::format("--jobs {}: give the number of trackers to run at once, >= 1", o.jobs));
+  {
+    std::set<std::string> seen;
+    for (const auto& n : names) {
+      std::string low = n;
+      std::transform(low.begin(), low.end(), low.begin(), [](unsigned char ch) { return std::tolower(ch); });
+      if (!seen.insert(low).second)
+        throw UsageError("--trackers lists '" + n + "' twice — its results would overwrite each other; list it once");
+    }
+  }
   std::vector<Sequence> seqs;
   for (const auto& p : o.data)
     for (auto& s : load_sequences(p)) {
@@ -305,7 +315,19 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
 
 }  // namespace
 
+// An output that is one of the inputs (the video, the snapshot) would be overwritten by it.
+static void check_not_an_input(const std::string& out, const std::string& option,
+                               std::initializer_list<std::string> inputs) {
+  std::error_code ec;
+  if (out.empty() || !fs::exists(out, ec)) return;
+  for (const auto& in : inputs)
+    if (!in.empty() && fs::exists(in, ec) && fs::equivalent(out, in, ec))
+      throw UsageError(option + " " + out + " is one of the inputs — choose another file for the output");
+}
+
 static void check_track_options(const TrackOptions& o) {
+  check_not_an_input(o.out_csv, "--out", {o.data, o.snapshot});
+  check_not_an_input(o.out_video, "--video", {o.data, o.snapshot});
   if (o.resolution < kMinResolution || o.resolution > kMaxResolution)
     throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", o.resolution,
                                  kMinResolution, kMaxResolution));

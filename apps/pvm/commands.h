@@ -1,15 +1,26 @@
 // Subcommands defined outside main.cpp: each cmd_*.cpp adds its own to the CLI app and says what to run.
 #pragma once
+#include <charconv>
+#include <cstdint>
 #include <functional>
+#include <string>
+#include <system_error>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 namespace pvm {
 
-// --seed: a whole number >= 0 (CLI11 would wrap a negative one around to 2^64 - 1).
+// --seed: a whole number in 0 .. 2^64 - 1 (CLI11 would wrap a negative one around and clamp a larger
+// one, so that different seeds gave the same run).
 inline const CLI::Validator kSeedCheck(
-    [](std::string& v) { return !v.empty() && v[0] == '-' ? std::string("a seed is a whole number >= 0, e.g. 1") : std::string(); },
+    [](std::string& v) {
+      uint64_t x = 0;
+      const auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+      return ec == std::errc() && p == v.data() + v.size() && !v.empty()
+                 ? std::string()
+                 : std::string("a seed is a whole number from 0 to 18446744073709551615, e.g. 1");
+    },
     "SEED");
 
 struct Subcommand {

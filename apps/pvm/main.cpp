@@ -31,7 +31,7 @@ int cmd_info(const std::string& path, bool json) {
   if (pvm::looks_like_snapshot(path) || std::filesystem::path(path).extension() == ".pvm") {
     nlohmann::json s = pvm::snapshot_summary(path);
     if (json) {
-      std::cout << s.dump(2) << "\n";
+      std::cout << s.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
       return 0;
     }
     std::cout << "snapshot      " << path << "\n"
@@ -44,7 +44,7 @@ int cmd_info(const std::string& path, bool json) {
               << "state hash    " << s["state_hash"].get<std::string>() << "  (weights+momenta "
               << s["params_hash"].get<std::string>() << ")\n"
               << "written by    pvm " << s["code_version"].get<std::string>() << "\n";
-    if (s["run"].contains("data")) std::cout << "data          " << s["run"]["data"].dump() << "\n";
+    if (s["run"].contains("data")) std::cout << "data          " << s["run"]["data"].dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
     if (s["run"].contains("frames_delivered"))
       std::cout << "frames read   " << s["run"]["frames_delivered"] << "\n";
     return 0;
@@ -52,7 +52,7 @@ int cmd_info(const std::string& path, bool json) {
   pvm::ModelSpec spec = pvm::load_spec(path);
   pvm::Topology topo = pvm::build_topology(spec);
   if (json) {
-    std::cout << pvm::topology_report_json(spec, topo).dump(2) << "\n";
+    std::cout << pvm::topology_report_json(spec, topo).dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::cout << pvm::format_topology_table(spec, topo);
   }
@@ -60,6 +60,9 @@ int cmd_info(const std::string& path, bool json) {
 }
 
 }  // namespace
+
+// A TCP port: 0 (any free one) .. 65535 (a negative one meant "no server", silently).
+const CLI::Range kPortCheck(0, 65535, "PORT");
 
 int main(int argc, char** argv) {
   // A write past the file-size limit then fails with EFBIG and is reported like a full disk, instead
@@ -89,7 +92,8 @@ int main(int argc, char** argv) {
                     "and cycled (default with --resume: the snapshot's list)");
   train->add_option("--steps", topt.steps, "number of steps to run now")->required();
   train->add_option("--threads", topt.threads, "worker threads (default: all cores); results do not depend on it");
-  train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->check(pvm::kSeedCheck);
+  auto* train_seed =
+      train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->check(pvm::kSeedCheck);
   train->add_option("--out", topt.out_dir, "output folder for snapshots and train_log.csv (default runs/train)");
   train->add_option("--snapshot-every", topt.snapshot_every, "write a snapshot every K steps (default 100000)");
   train->add_option("--log-every", topt.log_every, "log (CSV, plain progress lines) every K steps (default 1000)");
@@ -105,9 +109,11 @@ int main(int argc, char** argv) {
   train->add_flag("--no-progress", no_progress, "no progress bar or progress lines");
   pvm::ServeOptions sopt;
   train->add_option("--console", sopt.console_port,
-                    "open a line-based TCP console on PORT (nc/telnet; `help` lists the commands; 0 = any free port)");
+                    "open a line-based TCP console on PORT (nc/telnet; `help` lists the commands; 0 = any free port)")
+      ->check(kPortCheck);
   train->add_option("--dashboard", sopt.dashboard_port,
-                    "serve a live web dashboard on PORT (panels, error curves, command buttons; 0 = any free port)");
+                    "serve a live web dashboard on PORT (panels, error curves, command buttons; 0 = any free port)")
+      ->check(kPortCheck);
   train->add_option("--listen", sopt.listen,
                     "address the console and dashboard listen on (default 127.0.0.1; another address needs a token)");
   train->add_option("--token", sopt.token,
@@ -144,8 +150,10 @@ int main(int argc, char** argv) {
   track->add_option("--max-frames", kopt.max_frames, "stop after N frames (default: all; a camera runs until stopped)");
   pvm::ServeOptions ksopt;
   track->add_option("--dashboard", ksopt.dashboard_port,
-                    "serve the live dashboard on PORT (panels, heatmaps, tracking box; pause/step/finish; 0 = any free port)");
-  track->add_option("--console", ksopt.console_port, "open the TCP console on PORT (run control and `get`; 0 = any free port)");
+                    "serve the live dashboard on PORT (panels, heatmaps, tracking box; pause/step/finish; 0 = any free port)")
+      ->check(kPortCheck);
+  track->add_option("--console", ksopt.console_port, "open the TCP console on PORT (run control and `get`; 0 = any free port)")
+      ->check(kPortCheck);
   track->add_option("--listen", ksopt.listen, "address for --dashboard/--console (default 127.0.0.1; another needs a token)");
   track->add_option("--token", ksopt.token, "token for --dashboard/--console (generated for a non-local --listen)");
 
@@ -187,6 +195,9 @@ int main(int argc, char** argv) {
     for (const auto& c : more)
       if (*c.sub) return c.run();
     if (*train) {
+      if (train_seed->count() > 0 && !topt.resume_path.empty())
+        throw pvm::UsageError("--seed sets the initial weights of a new model; a resumed one keeps its own (pvm info "
+                              "SNAPSHOT shows it): drop --seed");
       if (supervised_rate->count() > 0 && !topt.supervised)
         throw pvm::UsageError("--supervised-rate sets the readout learning rate of --supervised training: add "
                               "--supervised (and labeled --data), or drop --supervised-rate");

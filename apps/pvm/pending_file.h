@@ -16,11 +16,20 @@ class PendingFile {
  public:
   explicit PendingFile(std::string target) : target_(std::move(target)) {
     if (target_.empty()) return;
+    // A target that exists and is not a plain file (a device such as /dev/null or /dev/stdout, a FIFO,
+    // a symbolic link) is written as it is: renaming over it would replace the node itself.
+    std::error_code ec;
+    const auto st = std::filesystem::symlink_status(target_, ec);
+    if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st)) {
+      temp_ = target_;
+      direct_ = true;
+      return;
+    }
     const std::filesystem::path t(target_);
     temp_ = (t.parent_path() / (t.stem().string() + ".partial" + t.extension().string())).string();
   }
   ~PendingFile() {
-    if (!temp_.empty() && !committed_) {
+    if (!temp_.empty() && !committed_ && !direct_) {
       std::error_code ec;
       std::filesystem::remove(temp_, ec);
     }
@@ -31,7 +40,7 @@ class PendingFile {
   // Where to write ("" when there is no target).
   const std::string& path() const { return temp_; }
   void commit() {
-    if (temp_.empty() || committed_) return;
+    if (temp_.empty() || committed_ || direct_) return;
     std::error_code ec;
     std::filesystem::rename(temp_, target_, ec);
     if (ec) throw UsageError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
@@ -41,6 +50,7 @@ class PendingFile {
  private:
   std::string target_, temp_;
   bool committed_ = false;
+  bool direct_ = false;
 };
 
 class PendingFiles {

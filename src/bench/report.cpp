@@ -508,7 +508,7 @@ void write_report(const std::string& dir, const std::vector<TrackerReport>& repo
     }
     j["trackers"].push_back(t);
   }
-  write_text(out / "summary.json", j.dump(2) + "\n");
+  write_text(out / "summary.json", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
 
   // --- plots
   LinePlot success = unit_plot("Success", "overlap threshold", "fraction of frames with the target", 1, 0.1);

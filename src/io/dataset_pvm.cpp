@@ -122,7 +122,7 @@ void write_pvm_sequence(const std::string& dir, const std::string& name, const s
                         {"labeled", !boxes.empty()},
                         {"created", utc_now()},
                         {"created_by", std::string("pvm ") + PVM_VERSION}};
-    write_text(tmp / "sequence.json", j.dump(2) + "\n");
+    write_text(tmp / "sequence.json", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     // Swap in: the old sequence (if any) moves aside first, so some complete version always exists.
     fs::remove_all(old);
     if (fs::exists(target)) fs::rename(target, old);

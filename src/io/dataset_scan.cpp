@@ -311,7 +311,7 @@ class Scanner {
     auto int_key = [&](const char* key, int& v) {
       if (!j.contains(key)) return true;
       if (!j[key].is_number_integer() || j[key].get<int>() < 0) {
-        fail(json_file, fmt::format("\"{}\" must be a non-negative integer, not {}", key, j[key].dump()));
+        fail(json_file, fmt::format("\"{}\" must be a non-negative integer, not {}", key, j[key].dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));
         return false;
       }
       v = j[key].get<int>();

@@ -184,7 +184,7 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   const nlohmann::json layout = m.value("param_layout", nlohmann::json(kLegacyParamLayout));
   if (layout != kParamLayout && layout != kSplitParamLayout && layout != kOutputMajorParamLayout &&
       layout != kLegacyParamLayout) {
-    throw SnapshotError(path + ": unknown param_layout " + layout.dump() + " (this pvm reads '" + kParamLayout +
+    throw SnapshotError(path + ": unknown param_layout " + layout.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + " (this pvm reads '" + kParamLayout +
                         "', '" + kSplitParamLayout + "', '" + kOutputMajorParamLayout + "' and '" + kLegacyParamLayout +
                         "') — the snapshot was written by a newer pvm; upgrade pvm");
   }

@@ -212,7 +212,9 @@ class SnapshotWriter {
 class SnapshotReader {
  public:
   explicit SnapshotReader(std::string path) : path_(std::move(path)) {
-    fd_ = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: a FIFO would otherwise block the open until something writes to it (it is refused
+    // below as not a regular file; for a regular file the flag changes nothing).
+    fd_ = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
     if (fd_ < 0) {
       int err = errno;
       throw SnapshotError(fmt::format("cannot read snapshot {}: {} — check the path", path_, std::strerror(err)));
@@ -547,7 +549,7 @@ void write_snapshot_file(const std::string& path, const nlohmann::json& meta, co
   // Everything that can be checked is checked before a file is created.
   std::string meta_text;
   try {
-    meta_text = meta.dump();
+    meta_text = meta.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   } catch (const nlohmann::json::exception& e) {
     throw SnapshotError(
         fmt::format("cannot write snapshot {}: the metadata cannot be serialised ({}) — a string in "
@@ -636,8 +638,13 @@ SnapshotContents read_snapshot_file(const std::string& path, const TensorSink& s
 }
 
 bool looks_like_snapshot(const std::string& path) {
-  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // a FIFO must not block (SnapshotReader)
   if (fd < 0) return false;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return false;
+  }
   std::array<uint8_t, 8> head{};
   size_t got = 0;
   while (got < head.size()) {

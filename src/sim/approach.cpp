@@ -205,6 +205,11 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--time-limit {} is outside (0, 3600] (simulated seconds; the paper's is 20)",
                                  o.time_limit));
   std::vector<std::unique_ptr<Tracker>> trackers;
+  for (size_t a = 0; a < o.trackers.size(); ++a)
+    for (size_t b = 0; b < a; ++b)
+      if (o.trackers[a] == o.trackers[b])
+        throw UsageError("--tracker lists '" + o.trackers[a] + "' twice — its videos and rows would overwrite each "
+                         "other; list it once");
   for (const auto& n : o.trackers) trackers.push_back(build(n, o));
   std::error_code ec;
   fs::create_directories(fs::path(o.out) / "videos", ec);
@@ -294,7 +299,7 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                                               {"tracker", p->tracker},
                                               {"success_rate", p->ci.rate},
                                               {"ci95", {p->ci.lo, p->ci.hi}}});
-  write_text(fs::path(o.out) / "summary.json", j.dump(2) + "\n");
+  write_text(fs::path(o.out) / "summary.json", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   write_text(fs::path(o.out) / "summary.csv", csv);
   write_text(fs::path(o.out) / "trials.csv", tcsv);
   return all;

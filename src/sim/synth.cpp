@@ -208,7 +208,7 @@ nlohmann::json run_synth(const SynthOptions& o) {
     manifest["render_frames_per_second"] = render_seconds > 0 ? rendered / render_seconds : 0.0;
     {
       std::ofstream f(tmp / "manifest.json", std::ios::binary);
-      f << manifest.dump(2) << "\n";
+      f << manifest.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
       if (!f)
         throw DataError(fmt::format("{}: cannot be written — check free disk space", (tmp / "manifest.json").string()));
     }

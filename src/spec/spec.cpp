@@ -160,7 +160,7 @@ std::optional<std::string> closest(const std::string& word, const std::vector<st
 
 // A JSON value as it should appear in a message (shortened when long).
 std::string show(const json& v) {
-  std::string s = v.dump();
+  std::string s = v.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   if (s.size() > 60) s = s.substr(0, 57) + "...";
   return s;
 }

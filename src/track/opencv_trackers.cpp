@@ -57,8 +57,9 @@ struct Entry {
   const char* name;
   BackendFactory make;
   // MIL and Boosting (OpenCV 4.6) never return from init on a box with a side under 3 pixels or under
-  // 18 pixels in all (2x10, 4x4, 3x5 hang; 3x6, 4x5 do not: their Haar features have no room): such a
-  // box is treated as a failed init, with a margin (area 24).
+  // 18 pixels in all (2x10, 4x4, 3x5 hang; 3x6, 4x5 do not: their Haar features have no room), and TLD
+  // ran for minutes on a 1x1 box of a real sequence: such a box is treated as a failed init, with a
+  // margin (area 24).
   bool needs_room = false;
 };
 
@@ -76,7 +77,7 @@ const std::vector<Entry>& entries() {
       {"csrt", modern<cv::TrackerCSRT>},
       {"kcf", modern<cv::TrackerKCF>},
       {"mil", modern<cv::TrackerMIL>, true},
-      {"tld", legacy<cv::legacy::TrackerTLD>},
+      {"tld", legacy<cv::legacy::TrackerTLD>, true},
       {"medianflow", legacy<cv::legacy::TrackerMedianFlow>},
       {"mosse", legacy<cv::legacy::TrackerMOSSE>},
       {"boosting", legacy<cv::legacy::TrackerBoosting>, true},

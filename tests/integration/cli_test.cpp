@@ -2,6 +2,7 @@
 // real video, and every bad-input case of the issue (one-line message, non-zero exit, no core dump,
 // no partial file).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -215,7 +216,8 @@ TEST(CliBadInput, ModelsTooLargeFailCleanly) {
 // Every usage error exits 2, those CLI11 finds while parsing too (they had CLI11's own codes, 104-114).
 TEST(CliBadInput, ParseErrorsExitTwo) {
   for (const char* args : {"train --steps abc", "train --bogus", "nosuchcmd", "info", "train --steps 1 --steps 2",
-                           "train --seed -1", "bench --seed -3", "synth --seed -1"}) {
+                           "train --seed -1", "bench --seed -3", "synth --seed -1", "train --seed 18446744073709551616",
+                           "train --console -1", "train --dashboard -5", "track --console -1"}) {
     Result r = pvm(args);
     EXPECT_EQ(r.code, 2) << args << ": " << r.out;
   }
@@ -229,11 +231,18 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   c = pvm("train --model " + tiny + " --data x --steps 1 --supervised --frozen");
   EXPECT_EQ(c.code, 2) << c.out;
   EXPECT_NE(c.out.find("--frozen turns all learning off"), std::string::npos) << c.out;
+  c = pvm("train --resume x.pvm --steps 1 --seed 5");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("a resumed one keeps its own"), std::string::npos) << c.out;
   // A .pvm that is missing or too short is named as a snapshot, not as a model spec.
   const std::string dir = temp_dir("info_pvm");
   c = pvm("info " + dir + "/none.pvm");
   EXPECT_EQ(c.code, 1) << c.out;
   EXPECT_EQ(c.out.find("model spec"), std::string::npos) << c.out;
+  ASSERT_EQ(mkfifo((dir + "/fifo.pvm").c_str(), 0644), 0);  // once blocked the open for good
+  c = pvm("info " + dir + "/fifo.pvm");
+  EXPECT_EQ(c.code, 1) << c.out;
+  EXPECT_NE(c.out.find("not a regular file"), std::string::npos) << c.out;
   std::ofstream(dir + "/short.pvm") << "PVM";
   c = pvm("info " + dir + "/short.pvm");
   EXPECT_EQ(c.code, 1) << c.out;
@@ -243,6 +252,18 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data x --steps 9223372036854775807");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("at most 4611686018427387904"), std::string::npos) << r.out;
+}
+
+// Paths need not be UTF-8 on Linux: a data folder named with a byte 0xff trains and snapshots (the
+// snapshot's metadata, JSON, once failed to serialise it after every step had run).
+TEST(Cli, NonUtf8PathsWork) {
+  const std::string frames = make_frames("nonutf8_frames", 4);
+  const std::string odd = temp_dir("nonutf8") + "/frames\xff";
+  fs::rename(frames, odd);
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data '" + odd + "' --steps 3 --out '" +
+                 odd + "_out'");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(pvm("info --json '" + odd + "_out/final.pvm'").code, 0);
 }
 
 TEST(CliBadInput, MissingDataPath) {
@@ -351,6 +372,20 @@ TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
   std::getline(csv, header);
   EXPECT_EQ(header, "frame,x,y,w,h,score");
   EXPECT_FALSE(fs::exists(dir + "/s.partial.csv"));
+  // An output that is a symbolic link is written through it (renaming over it replaced the link, and a
+  // device such as /dev/null with a plain file); an output that is an input is refused.
+  std::ofstream(dir + "/real.csv") << "x";
+  fs::create_symlink("real.csv", dir + "/link.csv");
+  r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/link.csv");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::is_symlink(dir + "/link.csv"));
+  std::ifstream real(dir + "/real.csv");
+  std::getline(real, header);
+  EXPECT_EQ(header, "frame,x,y,w,h,score");
+  r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/t/final.pvm");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is one of the inputs"), std::string::npos) << r.out;
+  EXPECT_EQ(pvm("info " + dir + "/t/final.pvm").code, 0);
 }
 
 TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {

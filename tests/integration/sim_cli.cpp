@@ -205,6 +205,9 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker pvm:/nonexistent/x.pvm --trials 1 --out " + out);
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("x.pvm"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
   r = pvm_cmd("approach --tracker gt --trials 1 --settle -2 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--settle -2"), std::string::npos) << r.out;

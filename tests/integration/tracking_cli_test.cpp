@@ -191,6 +191,9 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
     EXPECT_EQ(r.code, 2) << b.args << ": " << r.out;
     EXPECT_NE(r.out.find(b.part), std::string::npos) << r.out;
   }
+  r = pvm_cmd("bench --trackers center,Center --data " + test + " --out " + dir + "/bad");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("lists 'Center' twice"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir + "/bad/summary.json"));
   fs::create_directories(dir + "/blocked/results");
   std::ofstream(dir + "/blocked/results/null") << "x";
@@ -301,6 +304,9 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
       {{{"supervised_rate", -1}}, "key 'supervised_rate': must hold learning rates", 2},
       {{{"out", ""}}, "key 'out': must be the path of the output folder", 2},
       {{{"out", "/proc/no/such"}}, "cannot create the output folder", 2},
+      {{{"train", {dir + "/no_such_data"}}}, "key 'train': " , 2},
+      {{{"test", {dir + "/no_such_data"}}}, "no_such_data does not exist", 2},
+      {{{"seed", -1}}, "key 'seed'", 2},
   };
   for (const Case& k : cases) {
     nlohmann::json c = good;

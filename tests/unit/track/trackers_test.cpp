@@ -253,7 +253,7 @@ TEST_P(OpenCvTrackers, DegeneratePrimingBoxGivesAbsentUntilPrimedAgain) {
   for (const Box& tiny : {Box{10, 10, 2, 10}, Box{10, 10, 4, 4}, Box{10, 10, 3, 5}, Box{10, 10, 1, 1}}) {
     t->prime(s.frames[0], tiny);
     const auto after = t->track(s.frames[1]);
-    if (std::string(c.name) == "mil" || std::string(c.name) == "boosting") {
+    if (std::string(c.name) == "mil" || std::string(c.name) == "boosting" || std::string(c.name) == "tld") {
       EXPECT_FALSE(after.box) << c.name;
     }
   }
