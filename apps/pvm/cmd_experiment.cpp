@@ -194,6 +194,8 @@ void check_config(const Config& c, const std::string& kind) {
   (void)c.get<bool>("reference_baselines", false);
   (void)c.get<std::string>("description", "");
   for (const std::string& name : split_tracker_list(c.get<std::string>("trackers", kDefaultTrackers))) {
+    if (name.rfind("pvm:", 0) == 0)
+      c.fail("trackers", "'" + name + "': the experiment benchmarks its own snapshots; list only the baselines here");
     try {
       (void)make_tracker(name);
     } catch (const Error& e) {

@@ -1,5 +1,6 @@
 // The `pvm` command line: subcommands over the library (info, train, bench, track, data, experiment; the
 // others are added by the cmd_*.cpp files through commands.h).
+#include <charconv>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -62,7 +63,15 @@ int cmd_info(const std::string& path, bool json) {
 }  // namespace
 
 // A TCP port: 0 (any free one) .. 65535 (a negative one meant "no server", silently).
-const CLI::Range kPortCheck(0, 65535, "PORT");
+const CLI::Validator kPortCheck(
+    [](std::string& v) {
+      int p = -1;
+      const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), p);
+      return ec == std::errc() && end == v.data() + v.size() && p >= 0 && p <= 65535
+                 ? std::string()
+                 : v + " is not a port — give 0 (any free port) or 1..65535";
+    },
+    "PORT");
 
 int main(int argc, char** argv) {
   // A write past the file-size limit then fails with EFBIG and is reported like a full disk, instead

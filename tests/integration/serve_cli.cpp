@@ -453,7 +453,7 @@ TEST(ServeCli, BadServeOptionsAreOneLineErrors) {
   const std::string base = "train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
                            " --steps 10 --no-progress --out " + out;
   EXPECT_EQ(run_command(kPvm + " " + base + " --console 70000", o), 2);
-  EXPECT_NE(o.find("--console 70000"), std::string::npos) << o;
+  EXPECT_NE(o.find("--console: 70000 is not a port"), std::string::npos) << o;
   EXPECT_EQ(run_command(kPvm + " " + base + " --dashboard 0 --token short", o), 2);
   EXPECT_NE(o.find("--token"), std::string::npos) << o;
   // A port that is taken.

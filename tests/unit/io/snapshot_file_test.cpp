@@ -383,9 +383,12 @@ TEST(Snapshot, InvalidTensorsAreRejectedBeforeWriting) {
       SnapshotError);
   EXPECT_THROW(pvm::write_snapshot_file(path, {}, {{"", DType::kF32, {2}, v.data()}}), SnapshotError);
   EXPECT_THROW(pvm::write_snapshot_file(path, {}, {{"a", static_cast<DType>(77), {2}, v.data()}}), SnapshotError);
-  EXPECT_THROW(pvm::write_snapshot_file(path, {{"bad", std::string("\xff\xfe")}}, {}), SnapshotError);
   EXPECT_FALSE(fs::exists(path));
   EXPECT_TRUE(leftover_tmp_files(dir).empty());
+  // Bytes that are not UTF-8 (a path on Linux may hold any) are stored as U+FFFD, not refused: a run
+  // on such a path once trained to the end and then could not write its snapshot.
+  pvm::write_snapshot_file(path, {{"bad", std::string("a\xff\xfe")}}, {});
+  EXPECT_EQ(pvm::read_snapshot_file(path).meta["bad"], "a\xef\xbf\xbd\xef\xbf\xbd");
 }
 
 TEST(Snapshot, UnwritableFolderIsNamedAndLeavesNoFile) {
