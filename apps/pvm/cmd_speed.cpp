@@ -18,6 +18,7 @@
 #include "commands.h"
 #include "pending_file.h"
 #include "pvm/errors.h"
+#include "pvm/snapshot_file.h"
 #include "pvm/speed.h"
 #include "pvm/unit_math.h"
 
@@ -53,6 +54,9 @@ std::string cpu_model() {
 
 // A model argument: a spec file, or a name from model_zoo/ (beside the current folder or the binary).
 std::string resolve_model(const std::string& arg, const std::string& exe_dir) {
+  if (looks_like_snapshot(arg))
+    throw UsageError("--model " + arg + " is a snapshot — bench-speed builds a fresh network from a model spec; give "
+                     "the spec (pvm info " + arg + " names its model)");
   if (fs::exists(arg)) return arg;
   const std::string name = arg.size() > 5 && arg.ends_with(".json") ? arg : arg + ".json";
   for (const fs::path& base : {fs::path("model_zoo"), fs::path(exe_dir) / "../model_zoo",

@@ -82,13 +82,23 @@ int run_train(const TrainOptions& opt) {
     net = std::make_unique<Network>(spec, opt.seed, opt.threads);
   }
   if (data.empty()) throw UsageError("no --data given: name at least one video, image folder or camera:N");
+  std::error_code exists_ec;
+  const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);
 
   const ModelSpec& spec = net->spec();
-  if (opt.prime && (opt.resume_path.empty() || !opt.supervised))
-    throw UsageError("--prime needs --resume SNAPSHOT and --supervised: it trains only the readouts of a trained model");
-  std::unique_ptr<Feed> feed = opt.supervised ? make_labeled_feed(data, spec, net->topology())
-                                              : make_video_feed(data, spec);
+  std::unique_ptr<Feed> feed;
+  try {
+    if (opt.prime && (opt.resume_path.empty() || !opt.supervised))
+      throw UsageError("--prime needs --resume SNAPSHOT and --supervised: it trains only the readouts of a trained model");
+    feed = opt.supervised ? make_labeled_feed(data, spec, net->topology()) : make_video_feed(data, spec);
+  } catch (...) {
+    // The output folder was made (and checked) first, so that a bad --out fails before the data is read;
+    // bad data then leaves nothing behind.
+    std::error_code ec;
+    if (!out_existed && fs::is_empty(opt.out_dir, ec)) fs::remove(opt.out_dir, ec);
+    throw;
+  }
   Feed& frames = *feed;
   if (opt.supervised) {
     const double rate = opt.supervised_rate_override >= 0 ? opt.supervised_rate_override : spec.supervised_rate;

@@ -271,6 +271,11 @@ TEST(CliBadInput, MissingDataPath) {
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nope.mp4 --steps 5 --out " + dir);
   expect_clean_failure(r, "nope.mp4");
   EXPECT_FALSE(fs::exists(dir + "/final.pvm"));
+  // An --out folder made for the run is removed again when the data fails (it was left empty).
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nope.mp4 --steps 5 --out " +
+          dir + "/new/run");
+  expect_clean_failure(r, "nope.mp4");
+  EXPECT_FALSE(fs::exists(dir + "/new/run"));
 }
 
 TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {

@@ -128,6 +128,11 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   std::string out;
   EXPECT_NE(pvm("bench-speed --model no_such_model_xyz", out), 0);
   EXPECT_NE(out.find("no_such_model_xyz"), std::string::npos) << out;
+  // A snapshot is not a model spec (it was read as malformed JSON).
+  const std::string snapdir = temp_dir("speed_cli_snap");
+  { std::ofstream(snapdir + "/s.pvm") << std::string("PVMSNAP\0", 8) << "rest"; }
+  EXPECT_EQ(pvm("bench-speed --model " + snapdir + "/s.pvm", out), 2);
+  EXPECT_NE(out.find("is a snapshot"), std::string::npos) << out;
   EXPECT_NE(pvm("bench-speed --model tiny --kernels sse9", out), 0);
   EXPECT_NE(out.find("--kernels sse9"), std::string::npos) << out;
   EXPECT_NE(out.find("portable"), std::string::npos) << out;
