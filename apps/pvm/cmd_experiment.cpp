@@ -29,20 +29,6 @@ namespace {
 
 constexpr const char* kDefaultTrackers = "csrt,kcf,mil,tld,null,center,gt_perturbed,hs,uv";
 
-std::vector<std::string> split_tracker_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char ch : s + ",") {
-    if (ch == ',') {
-      if (!cur.empty()) out.push_back(cur);
-      cur.clear();
-    } else if (ch != ' ') {
-      cur += ch;
-    }
-  }
-  return out;
-}
-
 struct Config {
   std::set<std::string> seen;  // top-level keys while parsing
   std::string path;
@@ -193,7 +179,7 @@ void check_config(const Config& c, const std::string& kind) {
   if (protocol != "pvm" && protocol != "otb") c.fail("protocol", "must be 'pvm' (the paper's) or 'otb'");
   (void)c.get<bool>("reference_baselines", false);
   (void)c.get<std::string>("description", "");
-  for (const std::string& name : split_tracker_list(c.get<std::string>("trackers", kDefaultTrackers))) {
+  for (const std::string& name : split_list(c.get<std::string>("trackers", kDefaultTrackers))) {
     if (name.rfind("pvm:", 0) == 0)
       c.fail("trackers", "'" + name + "': the experiment benchmarks its own snapshots; list only the baselines here");
     try {

@@ -29,8 +29,6 @@ namespace fs = std::filesystem;
 
 namespace pvm {
 
-namespace {
-
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
   size_t start = 0;
@@ -42,6 +40,19 @@ std::vector<std::string> split_list(const std::string& s) {
     start = end + 1;
   }
   return out;
+}
+
+namespace {
+
+// The frame side the trackers see (--protocol pvm, pvm track) and the settle steps per frame.
+constexpr int kMinResolution = 8, kMaxResolution = 4096;
+
+void check_resolution_and_settle(int resolution, int settle) {
+  if (resolution < kMinResolution || resolution > kMaxResolution)
+    throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", resolution,
+                                 kMinResolution, kMaxResolution));
+  if (settle < 0)
+    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", settle));
 }
 
 std::unique_ptr<Tracker> build_tracker(const std::string& name, const BenchOptions& o) {
@@ -107,20 +118,13 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
 
 }  // namespace
 
-// The frame side the trackers see (--protocol pvm, pvm track).
-constexpr int kMinResolution = 8, kMaxResolution = 4096;
-
 int cmd_bench(const BenchOptions& o) {
   const Protocol protocol = o.protocol == "otb" ? Protocol::kOtb : Protocol::kPvm;
   if (o.protocol != "otb" && o.protocol != "pvm")
     throw UsageError("--protocol must be 'pvm' (the paper's, §6) or 'otb' (OTB one-pass evaluation)");
   const std::vector<std::string> names = split_list(o.trackers);
   if (names.empty()) throw UsageError("--trackers needs at least one tracker, e.g. csrt,kcf,null,center");
-  if (protocol == Protocol::kPvm && (o.resolution < kMinResolution || o.resolution > kMaxResolution))
-    throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", o.resolution,
-                                 kMinResolution, kMaxResolution));
-  if (o.settle < 0)
-    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
+  check_resolution_and_settle(protocol == Protocol::kPvm ? o.resolution : kMinResolution, o.settle);
   if (o.jobs < 1) throw UsageError(fmt::format("--jobs {}: give the number of trackers to run at once, >= 1", o.jobs));
   {
     std::set<std::string> seen;
@@ -328,11 +332,7 @@ static void check_not_an_input(const std::string& out, const std::string& option
 static void check_track_options(const TrackOptions& o) {
   check_not_an_input(o.out_csv, "--out", {o.data, o.snapshot});
   check_not_an_input(o.out_video, "--video", {o.data, o.snapshot});
-  if (o.resolution < kMinResolution || o.resolution > kMaxResolution)
-    throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", o.resolution,
-                                 kMinResolution, kMaxResolution));
-  if (o.settle < 0)
-    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
+  check_resolution_and_settle(o.resolution, o.settle);
   if (o.max_frames < 0)
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
                      ": give a number of frames >= 1 (0, or leaving it out, means all)");

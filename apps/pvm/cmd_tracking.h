@@ -8,6 +8,9 @@
 
 namespace pvm {
 
+// The entries of a comma-separated list (--trackers), empty ones dropped.
+std::vector<std::string> split_list(const std::string& s);
+
 struct BenchOptions {
   std::string trackers;  // comma-separated list
   std::vector<std::string> data;
