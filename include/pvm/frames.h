@@ -48,6 +48,8 @@ class FrameStream {
   const cv::Mat& next();
   // Number of frames delivered so far.
   int64_t delivered() const;
+  // Frames in one cycle of the list (0 for a live camera).
+  int64_t frames_per_cycle() const;
   // Repositions so that the next frame is frame number `delivered` of the (cycled) stream.
   // For a live camera it only sets the counter.
   void skip_to(int64_t delivered);

@@ -543,6 +543,8 @@ const cv::Mat& FrameStream::next() {
 
 int64_t FrameStream::delivered() const { return impl_->delivered; }
 
+int64_t FrameStream::frames_per_cycle() const { return impl_->live ? 0 : impl_->total; }
+
 void FrameStream::skip_to(int64_t delivered) {
   Impl& m = *impl_;
   if (delivered < 0) {

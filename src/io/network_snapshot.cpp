@@ -7,6 +7,7 @@
 
 #include <xxhash.h>
 
+#include "pvm/data_fingerprint.h"
 #include "pvm/errors.h"
 
 namespace pvm {
@@ -273,6 +274,10 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
     throw bad("run.frames_delivered is not a frame count");
   if (run.contains("repeat_next_frame") && !run["repeat_next_frame"].is_boolean())
     throw bad("run.repeat_next_frame is not true or false");
+  if (run.contains("supervised") && !run["supervised"].is_boolean())
+    throw bad("run.supervised is not true or false");
+  if (run.contains("data_fingerprint") && !is_data_fingerprint(run["data_fingerprint"]))
+    throw bad("run.data_fingerprint is not a data fingerprint");
   return out;
 }
 

@@ -23,6 +23,7 @@ class VideoFeed : public Feed {
   }
   void skip_to(int64_t delivered) override { stream_.skip_to(delivered); }
   std::string describe() const override { return stream_.describe(); }
+  int64_t frames_per_cycle() const override { return stream_.frames_per_cycle(); }
 
  private:
   FrameStream stream_;
@@ -70,6 +71,7 @@ class LabeledFeed : public Feed {
   const std::vector<const float*>* teach() const override { return &ptrs_; }
   void skip_to(int64_t delivered) override { delivered_ = delivered; }
   std::string describe() const override { return desc_; }
+  int64_t frames_per_cycle() const override { return static_cast<int64_t>(frames_.size()); }
 
  private:
   std::vector<cv::Mat> frames_;

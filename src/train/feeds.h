@@ -22,6 +22,8 @@ class Feed {
   virtual const std::vector<const float*>* teach() const { return nullptr; }
   virtual void skip_to(int64_t delivered) = 0;
   virtual std::string describe() const = 0;
+  // Frames in one cycle (0: a live camera).
+  virtual int64_t frames_per_cycle() const = 0;
 };
 
 // Unlabeled video: a FrameStream resized with cubic interpolation (§3.4).

@@ -15,6 +15,7 @@
 
 #include <fmt/format.h>
 
+#include "pvm/data_fingerprint.h"
 #include "pvm/errors.h"
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
@@ -88,10 +89,37 @@ int run_train(const TrainOptions& opt) {
 
   const ModelSpec& spec = net->spec();
   std::unique_ptr<Feed> feed;
+  nlohmann::json fingerprint;
+  // Where the snapshot's run stopped in its data: continued only on the same list of the same data.
+  bool continue_position = !opt.resume_path.empty() && run.contains("frames_delivered") &&
+                           run.value("data", nlohmann::json()) == nlohmann::json(data);
+  if (!opt.resume_path.empty() && !continue_position && run.contains("frames_delivered") && !opt.data.empty())
+    std::fprintf(stderr, "pvm train: --data differs from the snapshot's data list; its frames start from the first\n");
   try {
     if (opt.prime && (opt.resume_path.empty() || !opt.supervised))
       throw UsageError("--prime needs --resume SNAPSHOT and --supervised: it trains only the readouts of a trained model");
-    feed = opt.supervised ? make_labeled_feed(data, spec, net->topology()) : make_video_feed(data, spec);
+    try {
+      feed = opt.supervised ? make_labeled_feed(data, spec, net->topology()) : make_video_feed(data, spec);
+    } catch (const DataError& e) {
+      // Labeled datasets are read as frames and labels only with --supervised, which is not remembered.
+      if (!opt.supervised && run.value("supervised", false))
+        throw DataError(std::string(e.what()) + " (the snapshot's run was supervised: give --supervised to continue it)");
+      throw;
+    }
+    fingerprint = data_fingerprint(data, feed->frames_per_cycle(), opt.out_dir);
+    if (continue_position && run.contains("data_fingerprint")) {
+      const std::string change = data_fingerprint_change(run["data_fingerprint"], fingerprint, data);
+      if (!change.empty() && opt.data.empty())
+        throw DataError(fmt::format(
+            "{}: the snapshot's run stopped at frame {} of its data, and {} — continuing it there is the same "
+            "run only on the same data: restore the data, or give --data to train on it as it is now, from its "
+            "first frame",
+            opt.resume_path, run["frames_delivered"].get<int64_t>(), change));
+      if (!change.empty()) {
+        std::fprintf(stderr, "pvm train: %s; the frames start from the first\n", change.c_str());
+        continue_position = false;
+      }
+    }
   } catch (...) {
     // The output folder was made (and checked) first, so that a bad --out fails before the data is read;
     // bad data then leaves nothing behind.
@@ -109,7 +137,7 @@ int run_train(const TrainOptions& opt) {
   if (opt.prime) net->learning().predictor_frozen = true;
   int64_t delivered = 0;
   bool repeat_next = false;
-  if (!opt.resume_path.empty() && run.contains("frames_delivered") && run.value("data", nlohmann::json()) == nlohmann::json(data)) {
+  if (continue_position) {
     delivered = run["frames_delivered"].get<int64_t>();
     if (run.value("repeat_next_frame", false) && delivered > 0) --delivered;  // show that frame again
     frames.skip_to(delivered);
@@ -136,6 +164,8 @@ int run_train(const TrainOptions& opt) {
     r["data"] = data;
     r["frames_delivered"] = delivered;
     r["repeat_next_frame"] = repeat_next;
+    r["data_fingerprint"] = fingerprint;
+    r["supervised"] = opt.supervised;
     return r;
   };
   auto snapshot = [&](const std::string& name) {

@@ -122,6 +122,42 @@ TEST(Cli, TrainWritesLogAndSnapshotAndResumesBitIdentically) {
   EXPECT_EQ(j["step"], 600);
 }
 
+// A resume continues at the frame its snapshot reached, which is the same run only on the same data:
+// a frame folder that changed since is refused with what changed, unless --data names the data again
+// (then its frames start from the first, said on stderr).
+TEST(Cli, ResumeRefusesDataThatChangedSinceTheSnapshot) {
+  std::string frames = make_frames("changed_frames", 12);
+  std::string dir = temp_dir("changed");
+  std::string spec = source_path("model_zoo/tiny.json");
+  ASSERT_EQ(pvm("train --model " + spec + " --data " + frames + " --steps 30 --out " + dir + "/a").code, 0);
+  auto run = nlohmann::json::parse(pvm("info --json " + dir + "/a/final.pvm").out)["run"];
+  EXPECT_EQ(run["data_fingerprint"]["frames_per_cycle"], 12);
+  EXPECT_EQ(run["data_fingerprint"]["entries"][0]["files"], 12);
+
+  fs::copy_file(frames + "/f0003.png", frames + "/f0100.png");
+  Result r = pvm("train --resume " + dir + "/a/final.pvm --steps 5 --out " + dir + "/b");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("stopped at frame 30 of its data, and '" + frames +
+                       "' holds 13 frame, video and label files now, 12 when the snapshot was written"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("give --data to train on it as it is now"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/b"));
+
+  r = pvm("train --resume " + dir + "/a/final.pvm --data " + frames + " --steps 5 --out " + dir + "/c");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("holds 13 frame, video and label files now, 12 when the snapshot was written; the frames "
+                       "start from the first"),
+            std::string::npos)
+      << r.out;
+  // That run's snapshot records the data as it is now, so it resumes without complaint.
+  EXPECT_EQ(pvm("train --resume " + dir + "/c/final.pvm --steps 5 --out " + dir + "/d").code, 0);
+
+  // Restored: the first snapshot resumes again.
+  fs::remove(frames + "/f0100.png");
+  EXPECT_EQ(pvm("train --resume " + dir + "/a/final.pvm --steps 5 --out " + dir + "/e").code, 0);
+}
+
 TEST(Cli, ResumeAcrossTheQuirkFirstFrameDuplicate) {
   std::string frames = make_frames("quirk_frames");
   std::string dir = temp_dir("quirk");

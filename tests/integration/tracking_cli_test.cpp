@@ -98,7 +98,13 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   auto info = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/exp2/final.pvm").out);
   EXPECT_EQ(info["learning"]["predictor_frozen"], true);
   EXPECT_DOUBLE_EQ(info["learning"]["readout_lr"].get<double>(), 0.02);
-  // Misuse is a clear error.
+  // Misuse is a clear error. A supervised run resumed without --supervised reads its labeled data as
+  // frames, which fails with the reason and the hint.
+  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --steps 5 --out " + dir + "/w");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("the snapshot's run was supervised: give --supervised to continue it"), std::string::npos)
+      << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/w"));
   r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--prime needs"), std::string::npos) << r.out;

@@ -1,0 +1,108 @@
+// Tests of the data fingerprint a training snapshot records (resume on changed data): it is the same
+// for the same data, and it changes, with a message naming the path, when a file is replaced, edited
+// in its last bytes, grown, or when a folder gains, loses or renames a frame — but not for files a run
+// writes into its own --out folder or for files that are not data.
+#include "pvm/data_fingerprint.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using pvm::data_fingerprint;
+using pvm::data_fingerprint_change;
+using pvm::test::temp_dir;
+
+namespace {
+
+void write_bytes(const std::string& path, size_t n, char fill) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  std::string s(n, fill);
+  f.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+}  // namespace
+
+TEST(DataFingerprint, FileReplacedEditedOrGrownIsNamed) {
+  const std::string dir = temp_dir("fp_file");
+  const std::string clip = dir + "/clip.avi";
+  write_bytes(clip, 300000, 'a');
+  const std::vector<std::string> paths = {clip};
+  const auto before = data_fingerprint(paths, 68);
+  EXPECT_TRUE(pvm::is_data_fingerprint(before));
+  EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 68), paths), "");
+  // Round trip through text, as in a snapshot.
+  EXPECT_EQ(data_fingerprint_change(nlohmann::json::parse(before.dump()), data_fingerprint(paths, 68), paths), "");
+
+  // Same size, one byte changed near the end (inside the last 64 KiB).
+  {
+    std::fstream f(clip, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(300000 - 10);
+    f.put('b');
+  }
+  std::string why = data_fingerprint_change(before, data_fingerprint(paths, 68), paths);
+  EXPECT_NE(why.find("'" + clip + "': its content differs"), std::string::npos) << why;
+
+  write_bytes(clip, 500000, 'a');
+  why = data_fingerprint_change(before, data_fingerprint(paths, 68), paths);
+  EXPECT_NE(why.find("'" + clip + "' is 488 KB now, 292 KB when the snapshot was written"), std::string::npos) << why;
+
+  // Same files, another frame count (a decoder that reads another number of frames).
+  write_bytes(clip, 300000, 'a');
+  {
+    std::fstream f(clip, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(300000 - 10);
+    f.put('b');
+  }
+  const auto edited = data_fingerprint(paths, 68);
+  why = data_fingerprint_change(edited, data_fingerprint(paths, 70), paths);
+  EXPECT_NE(why.find("70 frames a cycle now, 68 when"), std::string::npos) << why;
+
+  fs::remove(clip);
+  why = data_fingerprint_change(edited, data_fingerprint(paths, 68), paths);
+  EXPECT_NE(why.find("'" + clip + "' cannot be read now"), std::string::npos) << why;
+}
+
+TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
+  const std::string dir = temp_dir("fp_folder");
+  const std::string frames = dir + "/frames";
+  fs::create_directories(frames + "/sub");
+  for (int i = 0; i < 4; ++i) write_bytes(frames + "/" + std::to_string(i) + ".png", 100 + i, 'x');
+  write_bytes(frames + "/sub/groundtruth_rect.txt", 40, '1');
+  const std::vector<std::string> paths = {frames, "camera:0"};
+  const auto before = data_fingerprint(paths, 4, frames + "/run");
+  EXPECT_EQ(before["entries"][0]["files"], 5);
+  EXPECT_EQ(before["entries"][0]["bytes"], 100 + 101 + 102 + 103 + 40);
+  EXPECT_EQ(before["entries"][1]["kind"], "camera");
+
+  // A run's outputs in its own --out inside the folder, and files that are not data: no change.
+  fs::create_directories(frames + "/run");
+  write_bytes(frames + "/run/train_log.csv", 1000, 'l');
+  write_bytes(frames + "/run/final.pvm", 1000, 'p');
+  write_bytes(frames + "/notes.md", 10, 'n');
+  EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths), "");
+  // Without that exclusion the log counts (a .csv may be a label file).
+  EXPECT_NE(data_fingerprint_change(before, data_fingerprint(paths, 4), paths), "");
+
+  write_bytes(frames + "/9.png", 50, 'y');
+  std::string why = data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths);
+  EXPECT_NE(why.find("'" + frames + "' holds 6 frame, video and label files now, 5 when"), std::string::npos) << why;
+  fs::remove(frames + "/9.png");
+
+  // A frame renamed: same count and bytes, another name.
+  fs::rename(frames + "/3.png", frames + "/3b.png");
+  why = data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths);
+  EXPECT_NE(why.find("files were renamed or replaced"), std::string::npos) << why;
+  fs::rename(frames + "/3b.png", frames + "/3.png");
+  EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths), "");
+
+  // A folder where a file was.
+  fs::remove_all(frames);
+  fs::create_directories(dir + "/other");
+  write_bytes(frames, 10, 'z');
+  why = data_fingerprint_change(before, data_fingerprint(paths, 4), paths);
+  EXPECT_NE(why.find("'" + frames + "' is a file now, a folder when"), std::string::npos) << why;
+}
