@@ -130,7 +130,8 @@ const char* expected_text(LabelFormat f) {
     case LabelFormat::kOtb:
       return "4 numbers x,y,w,h (1-based, comma, tab or space separated)";
     case LabelFormat::kVot:
-      return "8 numbers x1,y1,...,x4,y4 (a polygon) or 4 numbers x,y,w,h, or NaN for an absent target";
+      return "8 numbers x1,y1,...,x4,y4 (a polygon; any even count from 6 is a polygon of that many corners) or 4 "
+             "numbers x,y,w,h, or NaN for an absent target";
     case LabelFormat::kTld:
       return "x1,y1,x2,y2 (an optional 5th number, a confidence, is ignored) or NaN,NaN,NaN,NaN";
     case LabelFormat::kZip:
@@ -341,7 +342,9 @@ std::string box_text(const Box& b) { return fmt::format("{},{},{},{}", b.x, b.y,
 ParsedLabels parse_labels(LabelFormat format, const std::string& file, const std::string& text) {
   ParsedLabels out;
   out.file = file;
-  std::vector<std::string> lines = split_lines(text);
+  // A byte-order mark (editors on Windows write one) is not part of the first label.
+  const bool bom = text.size() >= 3 && text.compare(0, 3, "\xEF\xBB\xBF") == 0;
+  std::vector<std::string> lines = split_lines(bom ? text.substr(3) : text);
   int last = static_cast<int>(lines.size());
   while (last > 0 && trim(lines[last - 1]).empty()) --last;
   out.label_lines = last;

@@ -199,6 +199,36 @@ TEST(DatasetVot, PolygonBecomesTheCoveringBoxAndNanIsAbsent) {
   EXPECT_EQ(s.boxes[3], (Box{3, 4, 11, 11}));  // 3.5..13.5 -> 3..14
 }
 
+// Polygons of other corner counts (6 numbers: a triangle) are covered the same way; 5 numbers are not a
+// polygon. A byte-order mark at the start of the file is not part of the first line.
+TEST(DatasetVot, OtherPolygonsAndAByteOrderMark) {
+  fs::path dir = fs::path(pvm::test::temp_dir("vot_poly")) / "tri";
+  write_frames(dir / "imgs", 2, "%08d.jpg");
+  write_file(dir / "groundtruth.txt", "\xEF\xBB\xBF" "1.5,1,9,2.5,4,7.2\n0,0,4,0,4,4,0,4,2,6\n");
+  std::vector<Sequence> seqs = pvm::load_sequences(dir.string());
+  ASSERT_EQ(seqs.size(), 1u);
+  EXPECT_EQ(seqs[0].boxes[0], (Box{1, 1, 8, 7}));  // x 1.5..9 -> 1..9, y 1..7.2 -> 1..8
+  EXPECT_EQ(seqs[0].boxes[1], (Box{0, 0, 4, 6}));
+  write_file(dir / "groundtruth.txt", "1,1,5,1,5\n1,1,4,4\n");
+  try {
+    pvm::load_sequences(dir.string());
+    ADD_FAILURE() << "5 numbers accepted";
+  } catch (const pvm::DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("groundtruth.txt:1: cannot read '1,1,5,1,5'"), std::string::npos) << e.what();
+  }
+}
+
+// (Without the skip the first row, "\xEF\xBB\xBF1", would not be a number and read as a header.)
+TEST(DatasetCsv, AByteOrderMarkBeforeTheFirstRowIsSkipped) {
+  fs::path dir = fs::path(pvm::test::temp_dir("csv_bom")) / "desk";
+  write_frames(dir, 2, "frame_%03d.png", 0);
+  write_file(dir / "boxes.csv", "\xEF\xBB\xBF" "1,2,3,4\n5,6,7,8\n");
+  std::vector<Sequence> seqs = pvm::load_sequences(dir.string());
+  ASSERT_EQ(seqs.size(), 1u);
+  ASSERT_EQ(seqs[0].boxes.size(), 2u);
+  EXPECT_EQ(seqs[0].boxes[0], (Box{1, 2, 3, 4}));
+}
+
 TEST(DatasetVot, FramesDirectlyInTheFolderOrInColor) {
   fs::path root = pvm::test::temp_dir("vot_layouts");
   write_frames(root / "bag", 2, "%08d.jpg");
