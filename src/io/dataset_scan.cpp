@@ -167,11 +167,35 @@ class Scanner {
       fs::path inside = dir / "boxes.csv";
       fs::path canonical = fs::weakly_canonical(dir, ec);
       fs::path beside = canonical.parent_path() / (canonical.filename().string() + ".csv");
-      if (fs::exists(inside, ec) || fs::exists(beside, ec)) {
-        d.seq.format = "csv";
-        read_label(d, fs::exists(inside, ec) ? inside : beside, LabelFormat::kCsv);
+      const bool has_inside = fs::exists(inside, ec), has_beside = fs::exists(beside, ec);
+      if (has_inside && has_beside) {
+        // Two label files for one folder of frames: which one is meant is not for the reader to guess.
+        fail(inside.string(), fmt::format("and {} both label the frames of {} — keep one of them", beside.string(),
+                                          dir.string()));
+      } else {
+        if (has_inside || has_beside) {
+          d.seq.format = "csv";
+          read_label(d, has_inside ? inside : beside, LabelFormat::kCsv);
+        }
+        out_.push_back(std::move(d));
       }
-      out_.push_back(std::move(d));
+    } else if (videos > 1 && fs::exists(dir / "boxes.csv", ec)) {
+      // boxes.csv labels a video only when the video is alone in its folder; here it would label nothing.
+      std::string unlabeled;
+      for (const auto& p : entries) {
+        if (fs::is_regular_file(p, ec) && is_video_name(p) &&
+            !fs::exists(p.parent_path() / (p.stem().string() + ".csv"), ec)) {
+          unlabeled = p.filename().string();
+          break;
+        }
+      }
+      if (!unlabeled.empty()) {
+        fail((dir / "boxes.csv").string(),
+             fmt::format("labels no video: boxes.csv labels a video only when it is alone in its folder, and {} holds "
+                         "{} videos — name it after the video it labels ({}.csv for {}) or move that video into a "
+                         "folder of its own",
+                         dir.string(), videos, fs::path(unlabeled).stem().string(), unlabeled));
+      }
     }
     for (const auto& p : entries) {
       std::string fn = p.filename().string();

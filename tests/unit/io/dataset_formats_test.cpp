@@ -408,6 +408,47 @@ TEST(DatasetCsv, ImageFolderWithFourColumnBoxesCsv) {
   EXPECT_EQ(seqs[0].boxes[2], (Box{5, 6, 7, 8}));
 }
 
+// Label files that are ambiguous or label nothing are errors, not silently ignored.
+TEST(DatasetCsv, TwoLabelFilesForAFolderOrBoxesCsvAmongVideos) {
+  fs::path root = pvm::test::temp_dir("csv_ambiguous");
+  write_frames(root / "desk", 2, "frame_%03d.png", 0);
+  write_file(root / "desk" / "boxes.csv", "1,2,3,4\n1,2,3,4\n");
+  write_file(root / "desk.csv", "1,2,3,4\n1,2,3,4\n");
+  auto message = [](const fs::path& p) -> std::string {
+    try {
+      pvm::load_sequences(p.string());
+    } catch (const pvm::DataError& e) {
+      return e.what();
+    }
+    return "loaded";
+  };
+  std::string m = message(root / "desk");
+  EXPECT_NE(m.find("desk/boxes.csv: and " + (root / "desk.csv").string() + " both label the frames of"),
+            std::string::npos)
+      << m;
+  fs::remove(root / "desk.csv");
+  EXPECT_EQ(pvm::load_sequences((root / "desk").string()).at(0).boxes.size(), 2u);
+
+  fs::path vids = root / "videos";
+  write_video(vids / "a.avi", 3);
+  write_video(vids / "b.avi", 3);
+  write_file(vids / "boxes.csv", "1,2,3,4\n1,2,3,4\n1,2,3,4\n");
+  m = message(vids);
+  EXPECT_NE(m.find("boxes.csv: labels no video: boxes.csv labels a video only when it is alone in its folder, and " +
+                   vids.string() + " holds 2 videos — name it after the video it labels (a.csv for a.avi)"),
+            std::string::npos)
+      << m;
+  // Each video with its own labels: boxes.csv is then only a stray file.
+  write_file(vids / "a.csv", "1,2,3,4\n1,2,3,4\n1,2,3,4\n");
+  write_file(vids / "b.csv", "1,2,3,4\n1,2,3,4\n1,2,3,4\n");
+  EXPECT_EQ(pvm::load_sequences(vids.string()).size(), 2u);
+  // A single video with boxes.csv is labeled by it.
+  fs::path one = root / "one";
+  write_video(one / "walk.avi", 3);
+  write_file(one / "boxes.csv", "1,2,3,4\n1,2,3,4\n1,2,3,4\n");
+  EXPECT_TRUE(pvm::load_sequences(one.string()).at(0).labeled);
+}
+
 TEST(DatasetCsv, MissingFrameIsAnError) {
   fs::path dir = pvm::test::temp_dir("csv_missing");
   write_video(dir / "v.avi", 3);
