@@ -179,7 +179,13 @@ void check_config(const Config& c, const std::string& kind) {
   if (protocol != "pvm" && protocol != "otb") c.fail("protocol", "must be 'pvm' (the paper's) or 'otb'");
   (void)c.get<bool>("reference_baselines", false);
   (void)c.get<std::string>("description", "");
-  for (const std::string& name : split_list(c.get<std::string>("trackers", kDefaultTrackers))) {
+  std::vector<std::string> tracker_names;
+  try {
+    tracker_names = split_list(c.get<std::string>("trackers", kDefaultTrackers));
+  } catch (const UsageError& e) {
+    c.fail("trackers", e.what());
+  }
+  for (const std::string& name : tracker_names) {
     if (name.rfind("pvm:", 0) == 0)
       c.fail("trackers", "'" + name + "': the experiment benchmarks its own snapshots; list only the baselines here");
     try {

@@ -36,7 +36,11 @@ std::vector<std::string> split_list(const std::string& s) {
     size_t end = s.find(',', start);
     if (end == std::string::npos) end = s.size();
     std::string item = s.substr(start, end - start);
-    if (!item.empty()) out.push_back(item);
+    const size_t a = item.find_first_not_of(" \t"), b = item.find_last_not_of(" \t");
+    item = a == std::string::npos ? std::string() : item.substr(a, b - a + 1);
+    if (item.empty())
+      throw UsageError("'" + s + "' has an empty entry (two commas in a row, or one at an end) — remove the extra comma");
+    out.push_back(item);
     start = end + 1;
   }
   return out;

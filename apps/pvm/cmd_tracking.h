@@ -8,7 +8,8 @@
 
 namespace pvm {
 
-// The entries of a comma-separated list (--trackers), empty ones dropped.
+// The entries of a comma-separated list (--trackers), blanks around them trimmed; an empty entry is a
+// UsageError.
 std::vector<std::string> split_list(const std::string& s);
 
 struct BenchOptions {

@@ -187,11 +187,53 @@ int main(int argc, char** argv) {
   pvm::add_serve_commands(app, more);
   pvm::add_speed_commands(app, more);
 
+  // An unknown word where a subcommand is expected is named (CLI11 would only say that one is required).
+  {
+    CLI::App* cur = &app;
+    std::string path = "pvm";
+    for (int i = 1; i < argc && argv[i][0] != '-'; ++i) {
+      const auto subs = cur->get_subcommands([](const CLI::App*) { return true; });
+      if (subs.empty()) break;
+      CLI::App* next = nullptr;
+      std::string names;
+      for (CLI::App* s : subs) {
+        if (s->get_name() == argv[i]) next = s;
+        names += (names.empty() ? "" : ", ") + s->get_name();
+      }
+      if (!next) {
+        std::fprintf(stderr, "%s: '%s' is not a subcommand — give one of %s (%s --help says what each does)\n",
+                     path.c_str(), argv[i], names.c_str(), path.c_str());
+        return 2;
+      }
+      cur = next;
+      path += " " + next->get_name();
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // CLI11 prints the message (or the help); every usage error exits 2, as the others do.
     return app.exit(e) == 0 ? 0 : 2;
+  }
+  // An option given an empty value ("--out ''", often an unset shell variable) names nothing: refused
+  // rather than read as "not given".
+  for (const CLI::App* s : app.get_subcommands([](const CLI::App*) { return true; })) {
+    std::vector<const CLI::App*> apps = {s};
+    for (const CLI::App* sub : s->get_subcommands([](const CLI::App*) { return true; })) apps.push_back(sub);
+    for (const CLI::App* a : apps) {
+      if (!a->parsed()) continue;
+      const std::string name = a == s ? s->get_name() : s->get_name() + " " + a->get_name();
+      for (const CLI::Option* o : a->get_options()) {
+        if (o->count() == 0 || o->get_items_expected_max() == 0) continue;
+        for (const std::string& v : o->results()) {
+          if (v.empty()) {
+            std::fprintf(stderr, "pvm %s: %s was given an empty value — give a value, or leave the option out\n",
+                         name.c_str(), o->get_name().c_str());
+            return 2;
+          }
+        }
+      }
+    }
   }
   try {
     if (*info) return cmd_info(info_path, info_json);

@@ -125,6 +125,9 @@ class Scanner {
       } else {
         fail(p.string(), "is not a sequence — give a sequence folder, a dataset folder, a video or a .zip export");
       }
+    } else if (fs::exists(p, ec)) {
+      fail(p.string(), "is neither a file nor a folder (a FIFO, socket or device) — give a sequence folder, a "
+                       "dataset folder, a video or a .zip export");
     } else {
       fail(p.string(), "does not exist — check the path (datasets are read in place, see docs/datasets.md)");
     }

@@ -288,6 +288,33 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data x --steps 9223372036854775807");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("at most 4611686018427387904"), std::string::npos) << r.out;
+  // An unknown subcommand, at either level, is named with the ones there are.
+  c = pvm("nosuchcmd --x 1");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("pvm: 'nosuchcmd' is not a subcommand — give one of info, train, bench"), std::string::npos)
+      << c.out;
+  c = pvm("data chek x");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("pvm data: 'chek' is not a subcommand — give one of check"), std::string::npos) << c.out;
+  // An empty value (an unset shell variable) is refused, not taken for "not given".
+  for (const char* args : {"track --snapshot s.pvm --data v.avi --out ''", "train --model m.json --data '' --steps 1",
+                           "bench-speed --json ''", "data check ''"}) {
+    c = pvm(args);
+    EXPECT_EQ(c.code, 2) << args << ": " << c.out;
+    EXPECT_NE(c.out.find("was given an empty value"), std::string::npos) << args << ": " << c.out;
+  }
+  // Tracker lists: an empty entry is refused (once dropped silently); blanks around names are trimmed.
+  c = pvm("bench --trackers 'center,,null' --data x --out " + dir + "/b");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("'center,,null' has an empty entry"), std::string::npos) << c.out;
+  c = pvm("bench --trackers 'center, nosuch' --data " + pvm::test::shared_data_dir() + "/labeled/vot --out " + dir + "/b");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("unknown tracker 'nosuch'"), std::string::npos) << c.out;
+  // A FIFO given as data is not "missing".
+  ASSERT_EQ(mkfifo((dir + "/fifo_data").c_str(), 0644), 0);
+  c = pvm("data check " + dir + "/fifo_data");
+  EXPECT_EQ(c.code, 1) << c.out;
+  EXPECT_NE(c.out.find("is neither a file nor a folder"), std::string::npos) << c.out;
 }
 
 // Paths need not be UTF-8 on Linux: a data folder named with a byte 0xff trains and snapshots (the

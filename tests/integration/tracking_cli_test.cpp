@@ -314,6 +314,7 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
       {{{"test", {dir + "/no_such_data"}}}, "no_such_data does not exist", 2},
       {{{"seed", -1}}, "key 'seed'", 2},
       {{{"trackers", "null,pvm:x.pvm"}}, "list only the baselines", 2},
+      {{{"trackers", "null,,center"}}, "key 'trackers': 'null,,center' has an empty entry", 2},
   };
   for (const Case& k : cases) {
     nlohmann::json c = good;
