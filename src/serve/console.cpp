@@ -67,11 +67,18 @@ ConsoleServer::ConsoleServer(Controller& ctl, const std::string& addr, int port,
   int one = 1;
   ::setsockopt(listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
   if (listen_fd_ < 0 || ::bind(listen_fd_, res->ai_addr, res->ai_addrlen) != 0 || ::listen(listen_fd_, 16) != 0) {
-    const std::string why = std::strerror(errno);
+    const int err = errno;
+    const std::string why = std::strerror(err);
     ::freeaddrinfo(res);
     if (listen_fd_ >= 0) ::close(listen_fd_);
-    throw UsageError("--console " + std::to_string(port) + ": cannot listen on " + addr + ": " + why +
-                     " — choose another port (0 = any free port)");
+    // Not every failure is the port's: an address this machine does not have, or a port below 1024
+    // without the privilege, need another fix.
+    const std::string fix = err == EADDRNOTAVAIL ? " — --listen " + addr + " is not an address of this machine: use "
+                                                                            "127.0.0.1, 0.0.0.0 or one of its own"
+                            : err == EACCES ? " — ports below 1024 need privileges: choose a port from 1024 up "
+                                              "(0 = any free port)"
+                                            : " — choose another port (0 = any free port)";
+    throw UsageError("--console " + std::to_string(port) + ": cannot listen on " + addr + ": " + why + fix);
   }
   ::freeaddrinfo(res);
   sockaddr_storage sa{};

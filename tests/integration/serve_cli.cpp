@@ -470,7 +470,12 @@ TEST(ServeCli, BadServeOptionsAreOneLineErrors) {
   EXPECT_NE(o.find("--console " + std::to_string(taken)), std::string::npos) << o;
   EXPECT_EQ(run_command(kPvm + " " + base + " --dashboard " + std::to_string(taken), o), 2);
   EXPECT_NE(o.find("--dashboard " + std::to_string(taken)), std::string::npos) << o;
+  EXPECT_NE(o.find("choose another port"), std::string::npos) << o;
   ::close(fd);
+  // An address this machine does not have (TEST-NET-3) is not a port problem.
+  EXPECT_EQ(run_command(kPvm + " " + base + " --console 0 --listen 203.0.113.7 --token abcdefghijkl", o), 2);
+  EXPECT_NE(o.find("--listen 203.0.113.7 is not an address of this machine"), std::string::npos) << o;
+  EXPECT_EQ(o.find("choose another port"), std::string::npos) << o;
 }
 
 }  // namespace
