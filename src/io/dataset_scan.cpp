@@ -356,6 +356,18 @@ class Scanner {
     if (d.seq.frame_files.empty()) {
       return fail((dir / "frames").string(), "holds no frames (expected frames/000000.png, ...)");
     }
+    // Frame i is frames/<i>.png: a number missing or out of place would shift every later box.
+    for (size_t i = 0; i < d.seq.frame_files.size(); ++i) {
+      const std::string stem = fs::path(d.seq.frame_files[i]).stem().string();
+      const std::string want = fmt::format("{:06d}", i);
+      if (stem != want) {
+        return fail(d.seq.frame_files[i],
+                    fmt::format("is frame {} of the sequence, which should be frames/{}.png — frame i is frames/<i, "
+                                "6 digits>.png, from 0 without gaps; renumber the frames (or write the sequence "
+                                "again with write_pvm_sequence)",
+                                i, want));
+      }
+    }
     fs::path boxes = dir / "boxes.csv";
     bool has_boxes = fs::exists(boxes, ec);
     if (j.contains("labeled")) {

@@ -547,6 +547,11 @@ TEST(DatasetPvm, ReaderRejectsNewerVersionsAndFrameCountMismatch) {
   EXPECT_NE(msg.find("\"frames\": 3"), std::string::npos) << msg;
   write_file(dir / "sequence.json", R"({"format":"pvm-sequence","version":1,"frames":2,"note":"free metadata"})");
   EXPECT_EQ(pvm::load_sequences(dir.string()).at(0).name, "s");  // no "name": the folder's
+  // A gap in the frame numbers (000001 missing) would shift every later box.
+  fs::rename(dir / "frames" / "000001.png", dir / "frames" / "000002.png");
+  msg = error_of(dir.string());
+  EXPECT_NE(msg.find("000002.png: is frame 1 of the sequence, which should be frames/000001.png"), std::string::npos)
+      << msg;
 }
 
 TEST(DatasetFolder, SubFoldersAreSequencesSortedByName) {
