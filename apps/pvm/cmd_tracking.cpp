@@ -155,6 +155,24 @@ int cmd_bench(const BenchOptions& o) {
                        ") — their results would overwrite each other; give each --data once, or rename one");
   }
   std::error_code ec;
+  // Results inside a data folder would be read as data by the next run over it (the annotated videos and
+  // the plots are frame sources).
+  {
+    const fs::path out = fs::weakly_canonical(o.out_dir, ec);
+    for (const auto& p : o.data) {
+      std::error_code e;
+      if (!fs::is_directory(p, e)) continue;
+      const fs::path d = fs::weakly_canonical(p, e);
+      if (e || d.empty()) continue;
+      auto di = d.begin(), oi = out.begin();
+      for (; di != d.end() && oi != out.end() && *di == *oi; ++di, ++oi) {
+      }
+      if (di == d.end())
+        throw UsageError("--out " + o.out_dir + " is inside the data folder " + p +
+                         ": its videos and plots would be read as sequences by the next run over that folder — "
+                         "choose an --out outside it");
+    }
+  }
   fs::create_directories(o.out_dir, ec);
   if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
   // Build every tracker first, so that a bad name or snapshot fails before any work.

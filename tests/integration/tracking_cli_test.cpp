@@ -216,6 +216,22 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
   EXPECT_NE(r.out.find("missing.pvm"), std::string::npos) << r.out;
 }
 
+// bench's results inside a data folder would be read as sequences by the next run over it.
+TEST(TrackingCli, BenchRefusesAnOutputFolderInsideItsData) {
+  const std::string seq = make_labeled("bench_inside", 6, 1);
+  const std::string root = fs::path(seq).parent_path().string();
+  for (const std::string& out : {seq + "/results", root + "/runs/b", seq}) {
+    Result r = pvm_cmd("bench --trackers center --data " + root + " --out " + out);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("--out " + out + " is inside the data folder " + root), std::string::npos) << r.out;
+  }
+  EXPECT_FALSE(fs::exists(seq + "/results"));
+  EXPECT_FALSE(fs::exists(root + "/runs"));
+  // Beside it is fine.
+  Result r = pvm_cmd("bench --trackers center --data " + root + " --out " + root + "_results");
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
 TEST(TrackingCli, DataCheckReportsFileAndLine) {
   std::string good = make_labeled("check_good", 10, 0);
   Result r = pvm_cmd("data check " + good);
