@@ -139,6 +139,13 @@ int cmd_bench(const BenchOptions& o) {
         throw UsageError("--trackers lists '" + n + "' twice — its results would overwrite each other; list it once");
     }
   }
+  {
+    // Another command's results use the same file names (approach: summary.json, summary.csv).
+    std::error_code ec;
+    if (fs::exists(fs::path(o.out_dir) / "trials.csv", ec))
+      throw UsageError("--out " + o.out_dir + " holds the results of `pvm approach` (trials.csv), whose summary "
+                       "files this would overwrite — choose another --out");
+  }
   std::vector<Sequence> seqs;
   for (const auto& p : o.data)
     for (auto& s : load_sequences(p)) {

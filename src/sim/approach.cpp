@@ -212,6 +212,11 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                          "other; list it once");
   for (const auto& n : o.trackers) trackers.push_back(build(n, o));
   std::error_code ec;
+  // Another command's results use the same file names (bench: summary.json, summary.csv).
+  if (fs::exists(fs::path(o.out) / "report.html", ec) || fs::is_directory(fs::path(o.out) / "results", ec))
+    throw UsageError(fmt::format("--out {} holds the results of `pvm bench` (report.html, results/), whose summary "
+                                 "files this would overwrite — choose another --out",
+                                 o.out));
   fs::create_directories(fs::path(o.out) / "videos", ec);
   if (ec) throw UsageError(fmt::format("--out {}: cannot create it: {} — choose another --out", o.out, ec.message()));
 

@@ -217,6 +217,20 @@ TEST(SimCli, ApproachRefusesBadArguments) {
     EXPECT_NE(r.out.find("--time-limit"), std::string::npos) << r.out;
   }
   EXPECT_FALSE(fs::exists(out));
+  // approach and bench write summary.json and summary.csv: neither overwrites the other's folder.
+  const std::string bench_out = temp_dir("approach_bad") + "/bench";
+  fs::create_directories(bench_out + "/results");
+  std::ofstream(bench_out + "/report.html") << "<html></html>";
+  r = pvm_cmd("approach --tracker gt --trials 1 --out " + bench_out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds the results of `pvm bench`"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(bench_out + "/summary.json"));
+  const std::string approach_out = temp_dir("approach_bad") + "/appr";
+  fs::create_directories(approach_out);
+  std::ofstream(approach_out + "/trials.csv") << "tracker,trial\n";
+  r = pvm_cmd("bench --trackers center --data " + approach_out + " --out " + approach_out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds the results of `pvm approach`"), std::string::npos) << r.out;
 }
 
 }  // namespace
