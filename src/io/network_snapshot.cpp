@@ -274,6 +274,15 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
     throw bad("run.frames_delivered is not a frame count");
   if (run.contains("repeat_next_frame") && !run["repeat_next_frame"].is_boolean())
     throw bad("run.repeat_next_frame is not true or false");
+  if (run.contains("data_hex")) {
+    bool ok = run["data_hex"].is_array() && run.contains("data") && run["data"].size() == run["data_hex"].size();
+    for (const auto& d : run["data_hex"]) {
+      ok = ok && d.is_string() && d.get<std::string>().size() % 2 == 0;
+      if (ok)
+        for (char c : d.get<std::string>()) ok = ok && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
+    }
+    if (!ok) throw bad("run.data_hex is not a list of hex-encoded paths, one for each of run.data");
+  }
   if (run.contains("supervised") && !run["supervised"].is_boolean())
     throw bad("run.supervised is not true or false");
   if (run.contains("data_fingerprint") && !is_data_fingerprint(run["data_fingerprint"]))

@@ -52,6 +52,38 @@ std::string fmt_duration(double s) {
   return fmt::format("{}s", t);
 }
 
+bool is_utf8(const std::string& s) {
+  try {
+    (void)nlohmann::json(s).dump();
+    return true;
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+}
+
+std::string to_hex(const std::string& s) {
+  static const char* const kDigits = "0123456789abcdef";
+  std::string out;
+  for (unsigned char c : s) {
+    out += kDigits[c >> 4];
+    out += kDigits[c & 15];
+  }
+  return out;
+}
+
+// The run's data paths from "data_hex" (validated by load_network: strings of hex digit pairs).
+nlohmann::json decode_data_hex(const nlohmann::json& hex) {
+  nlohmann::json out = nlohmann::json::array();
+  auto digit = [](char c) { return c <= '9' ? c - '0' : c - 'a' + 10; };
+  for (const auto& h : hex) {
+    const std::string x = h.get<std::string>();
+    std::string p;
+    for (size_t i = 0; i + 1 < x.size(); i += 2) p += static_cast<char>(digit(x[i]) * 16 + digit(x[i + 1]));
+    out.push_back(p);
+  }
+  return out;
+}
+
 struct LogRow {
   int64_t step;
   double steps_per_s;
@@ -77,6 +109,8 @@ int run_train(const TrainOptions& opt) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
     net = std::move(ln.net);
     run = ln.run;
+    // Paths that are not UTF-8 are stored as JSON with U+FFFD in "data", and byte for byte in "data_hex".
+    if (run.contains("data_hex")) run["data"] = decode_data_hex(run["data_hex"]);
     if (data.empty() && run.contains("data")) data = run["data"].get<std::vector<std::string>>();
   } else {
     ModelSpec spec = load_spec(opt.model_path);
@@ -162,6 +196,12 @@ int run_train(const TrainOptions& opt) {
   auto run_meta = [&] {
     nlohmann::json r = run;
     r["data"] = data;
+    if (std::any_of(data.begin(), data.end(), [](const std::string& p) { return !is_utf8(p); })) {
+      r["data_hex"] = nlohmann::json::array();
+      for (const std::string& p : data) r["data_hex"].push_back(to_hex(p));
+    } else {
+      r.erase("data_hex");
+    }
     r["frames_delivered"] = delivered;
     r["repeat_next_frame"] = repeat_next;
     r["data_fingerprint"] = fingerprint;

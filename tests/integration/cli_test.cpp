@@ -327,6 +327,13 @@ TEST(Cli, NonUtf8PathsWork) {
                  odd + "_out'");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(pvm("info --json '" + odd + "_out/final.pvm'").code, 0);
+  // The snapshot keeps the path byte for byte (run.data_hex), so a resume finds the data again and
+  // continues at its frame.
+  r = pvm("train --resume '" + odd + "_out/final.pvm' --steps 2 --out '" + odd + "_out2'");
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto run = nlohmann::json::parse(pvm("info --json '" + odd + "_out2/final.pvm'").out)["run"];
+  EXPECT_EQ(run["frames_delivered"], 5);
+  EXPECT_EQ(run["data_hex"].size(), 1u);
 }
 
 TEST(CliBadInput, MissingDataPath) {
