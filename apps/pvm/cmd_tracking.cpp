@@ -402,7 +402,9 @@ int cmd_track_served(const TrackOptions& o, ServeOptions so) {
   session.first_step = tracker.network().steps_done();
   session.last_step = o.max_frames > 0 ? session.first_step + o.max_frames * tracker.settle_steps() : 0;
   session.data_description = o.data;
-  session.stop_requested = [] { return false; };
+  session.steps_per_boundary = tracker.settle_steps();
+  // A paused run waits in the controller: SIGINT / SIGTERM (caught by track_loop) must end the wait.
+  session.stop_requested = [] { return StopSignals::received() != 0; };
   ctl.on_start(session);
   const int rc = track_loop(o, tracker, &ctl);
   if (console) console->stop();

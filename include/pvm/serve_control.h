@@ -27,10 +27,17 @@ struct Reply {
   bool ok = true;
   std::string text;
   nlohmann::json data;  // null when there is nothing beyond the text
+  // A vector reply (`get`): the values, turned into text and data only when the reply is formatted or
+  // resolved — in the server's thread, not the training thread that answered the command.
+  std::shared_ptr<const std::vector<float>> values;
   // "ok TEXT" / "error: TEXT", or the JSON object {"ok":..,"reply":..,"data":..} — always one line.
   std::string format(bool json) const;
+  // Fills text and data from `values` (no-op without them).
+  void resolve();
   static Reply error(std::string msg);
   static Reply okay(std::string msg, nlohmann::json data = nullptr);
+  // `what` is the text's subject ("unit 3 hidden").
+  static Reply vector(std::string what, std::vector<float> v);
 };
 
 // A parsed command line: the canonical command name and its arguments. `json` is set by a trailing
@@ -44,6 +51,10 @@ struct Command {
 // Parses one line. Returns false and sets `error` (one line, naming the command and the fix) for an
 // empty line, an unknown command, wrong arity or a malformed number. Never throws.
 bool parse_command(const std::string& line, Command& out, std::string& error);
+
+// A decimal number of a command ("1e-4", "0.5"; not hex, inf or nan); one too small for a double
+// (1e-320) is 0 or subnormal, and -0 is 0.
+bool parse_decimal(const std::string& s, double& v);
 
 // The command table for `help`: names, usage, one-line description.
 struct CommandInfo {

@@ -32,6 +32,8 @@ class StopSignals {
   StopSignals& operator=(const StopSignals&) = delete;
   // The signal received (SIGINT, SIGTERM), or 0.
   int signal() const { return detail::g_stop_signal.load(); }
+  // The same, for code that does not hold the object (0 also when no StopSignals is installed).
+  static int received() { return detail::g_stop_signal.load(); }
 
  private:
   struct sigaction old_int_ {}, old_term_ {};

@@ -16,7 +16,9 @@ struct TrainSession {
   std::string out_dir;
   std::string data_description;
   int64_t first_step = 0;  // steps_done() when this invocation started
-  int64_t last_step = 0;   // the step count the run ends at (unless stopped)
+  int64_t last_step = 0;   // the step count the run ends at (unless stopped); 0: until its data ends
+  // Network steps between two boundaries: 1 for training; `pvm track` runs its settle steps per frame.
+  int64_t steps_per_boundary = 1;
   // Writes a snapshot with the trainer's run metadata (frame position, data list) to `path` (a file
   // name alone goes into out_dir); returns the path written. Throws SnapshotError / UsageError.
   std::function<std::string(const std::string& path)> save_snapshot;

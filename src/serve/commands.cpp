@@ -2,7 +2,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <iterator>
 #include <sstream>
+
+#include <fmt/format.h>
 
 #include "pvm/serve_control.h"
 
@@ -20,13 +23,26 @@ bool is_input_mode(const std::string& s) {
   return false;
 }
 
-bool parse_double(const std::string& s, double& v) {
+}  // namespace
+
+bool parse_decimal(const std::string& s, double& v) {
   if (s.empty() || s.size() > 64) return false;
+  if (s.find_first_not_of("0123456789.eE+-") != std::string::npos) return false;
   errno = 0;
   char* end = nullptr;
   v = std::strtod(s.c_str(), &end);
-  return errno == 0 && end == s.c_str() + s.size() && std::isfinite(v);
+  const bool underflow = errno == ERANGE && std::fabs(v) <= 1.0;
+  v += 0.0;
+  return (errno == 0 || underflow) && end == s.c_str() + s.size() && std::isfinite(v);
 }
+
+namespace {
+
+bool parse_double(const std::string& s, double& v) { return parse_decimal(s, v); }
+
+// Learning rates a live run accepts: above 1 the weights diverge within steps (PVM rates are
+// 1e-5..1e-2), and a non-finite value ends the run with whatever it had not snapshotted.
+constexpr double kMaxRate = 1.0;
 
 bool parse_int(const std::string& s, long long& v) {
   if (s.empty() || s.size() > 20) return false;
@@ -107,7 +123,57 @@ Reply Reply::okay(std::string msg, nlohmann::json data) {
   return r;
 }
 
+namespace {
+constexpr size_t kTextValues = 2000;    // values printed in a text reply
+constexpr size_t kJsonValues = 200000;  // values in a JSON reply
+
+// The text or the data of a vector reply.
+void fill_vector(const std::string& what, const std::vector<float>& v, bool text, bool json, std::string& out_text,
+                 nlohmann::json& out_data) {
+  if (text) {
+    fmt::memory_buffer b;
+    fmt::format_to(std::back_inserter(b), "{} ({} values):", what, v.size());
+    const size_t shown = std::min(v.size(), kTextValues);
+    for (size_t i = 0; i < shown; ++i) fmt::format_to(std::back_inserter(b), " {:.5g}", v[i]);
+    if (shown < v.size())
+      fmt::format_to(std::back_inserter(b), " ... ({} more; use --json for up to {})", v.size() - shown, kJsonValues);
+    out_text = fmt::to_string(b);
+  } else {
+    out_text = fmt::format("{} ({} values)", what, v.size());
+  }
+  if (json) {
+    nlohmann::json d = {{"path", what}, {"size", v.size()}};
+    const size_t js = std::min(v.size(), kJsonValues);
+    nlohmann::json arr = nlohmann::json::array();
+    arr.get_ref<nlohmann::json::array_t&>().reserve(js);
+    for (size_t i = 0; i < js; ++i) arr.push_back(std::isfinite(v[i]) ? nlohmann::json(v[i]) : nlohmann::json(nullptr));
+    d["values"] = std::move(arr);
+    if (js < v.size()) d["truncated"] = true;
+    out_data = std::move(d);
+  }
+}
+}  // namespace
+
+Reply Reply::vector(std::string what, std::vector<float> v) {
+  Reply r = okay(std::move(what));
+  r.values = std::make_shared<const std::vector<float>>(std::move(v));
+  return r;
+}
+
+void Reply::resolve() {
+  if (!values) return;
+  const std::string what = text;
+  fill_vector(what, *values, true, true, text, data);
+  values.reset();
+}
+
 std::string Reply::format(bool json) const {
+  if (values) {  // only the form asked for is built
+    Reply r = *this;
+    r.values.reset();
+    fill_vector(text, *values, !json, json, r.text, r.data);
+    return r.format(json);
+  }
   if (json) {
     nlohmann::json j = {{"ok", ok}, {"reply", text}};
     if (!data.is_null()) j["data"] = data;
@@ -136,7 +202,7 @@ bool parse_command(const std::string& line, Command& out, std::string& error) {
     }
     if (!cur.empty()) tok.push_back(std::move(cur));
   }
-  if (!tok.empty() && tok.back() == "--json") {
+  while (!tok.empty() && tok.back() == "--json") {
     out.json = true;
     tok.pop_back();
   }
@@ -208,6 +274,11 @@ bool parse_command(const std::string& line, Command& out, std::string& error) {
         error = "set lr: " + quote(args[2]) + " is not a learning rate — give a number >= 0, e.g. 0.0001";
         return false;
       }
+      if (v > kMaxRate) {
+        error = "set lr: " + quote(args[2]) + " is above 1, where the weights diverge within steps and the run " +
+                "would stop on NaN — give a rate from 0 to 1 (PVM's are 1e-5 to 1e-2)";
+        return false;
+      }
     } else if (args[0] == "readout_lr") {
       if (args.size() != 2) {
         error = "set readout_lr: wrong number of arguments — usage: set readout_lr VALUE";
@@ -215,6 +286,11 @@ bool parse_command(const std::string& line, Command& out, std::string& error) {
       }
       if (!parse_double(args[1], v) || v < 0) {
         error = "set readout_lr: " + quote(args[1]) + " is not a learning rate — give a number >= 0, e.g. 0.001";
+        return false;
+      }
+      if (v > kMaxRate) {
+        error = "set readout_lr: " + quote(args[1]) + " is above 1, where the weights diverge within steps and the " +
+                "run would stop on NaN — give a rate from 0 to 1";
         return false;
       }
     } else {

@@ -8,6 +8,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <optional>
@@ -21,6 +23,18 @@ namespace {
 
 constexpr size_t kMaxOut = 1 << 20;     // replies waiting for a slow reader before it is dropped
 constexpr size_t kMaxQueuedLines = 64;  // lines read ahead per connection before reading stops
+// Seconds from the environment variable `name` (1..86400), else `fallback`.
+std::chrono::seconds env_seconds(const char* name, int fallback) {
+  const char* v = std::getenv(name);
+  const long s = v ? std::strtol(v, nullptr, 10) : 0;
+  return std::chrono::seconds(s >= 1 && s <= 86400 ? s : fallback);
+}
+// A connection that has not sent its token by then is closed, so that connections which never
+// authenticate cannot hold every slot (PVM_CONSOLE_AUTH_S, default 20).
+const std::chrono::seconds kAuthDeadline = env_seconds("PVM_CONSOLE_AUTH_S", 20);
+// When every slot is taken, a connection idle this long gives its slot to a new one
+// (PVM_CONSOLE_IDLE_S, default 60).
+const std::chrono::seconds kIdleEvict = env_seconds("PVM_CONSOLE_IDLE_S", 60);
 
 void set_nonblocking(int fd) { ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL, 0) | O_NONBLOCK); }
 
@@ -36,15 +50,31 @@ struct Client {
   bool discarding = false;  // inside an overlong line, up to its newline
   bool closing = false;     // close once `out` is written
   bool eof = false;         // the peer sent everything: answer what is queued, then close
+  std::chrono::steady_clock::time_point opened, active;  // accepted; last line received
 };
 
-// Bytes a line may hold: printable text and tabs; telnet negotiation (IAC x y) is dropped.
+// Bytes a line may hold: printable text and tabs. Telnet negotiation is dropped: IAC (255) with
+// WILL/WONT/DO/DONT and their option byte, IAC SB ... IAC SE, IAC and another command byte; IAC IAC is
+// a 255 byte; a 255 before anything else is dropped alone.
 std::string clean_line(const std::string& raw) {
   std::string s;
+  const auto byte = [&](size_t i) { return i < raw.size() ? static_cast<unsigned char>(raw[i]) : 0u; };
   for (size_t i = 0; i < raw.size(); ++i) {
     const unsigned char c = static_cast<unsigned char>(raw[i]);
     if (c == 255) {
-      i += 2;
+      const unsigned cmd = byte(i + 1);
+      if (cmd == 255) {
+        s += static_cast<char>(255);
+        i += 1;
+      } else if (cmd >= 251) {
+        i += 2;
+      } else if (cmd == 250) {  // subnegotiation: up to IAC SE
+        size_t j = i + 2;
+        while (j + 1 < raw.size() && !(byte(j) == 255 && byte(j + 1) == 240)) ++j;
+        i = j + 1;
+      } else if (cmd >= 240) {
+        i += 1;
+      }
       continue;
     }
     if (c == '\t' || c >= 32) s += static_cast<char>(c);
@@ -120,6 +150,11 @@ void ConsoleServer::loop() {
       const bool parsed = parse_command(line, cmd, err);
       const bool json = c.json || (parsed && cmd.json);
       auto reply = [&](const Reply& r) { c.out += r.format(json) + "\n"; };
+      if (!parsed && !c.authed && line.compare(0, 5, "token") == 0 && (line.size() == 5 || line[5] == ' ')) {
+        reply(Reply::error(err));  // a token line of the wrong shape: its usage, not "not authenticated"
+        if (++c.bad_tokens >= 3) c.closing = true;
+        continue;
+      }
       if (parsed && cmd.name == "token") {
         if (token_.empty() || token_matches(token_, cmd.args[0])) {
           c.authed = true;
@@ -131,7 +166,12 @@ void ConsoleServer::loop() {
         continue;
       }
       if (!c.authed) {
-        reply(Reply::error("not authenticated — send `token YOUR_TOKEN` first (printed by `pvm train`)"));
+        if (++c.bad_tokens >= 3) {
+          reply(Reply::error("not authenticated after 3 lines — closing; send `token YOUR_TOKEN` first"));
+          c.closing = true;
+        } else {
+          reply(Reply::error("not authenticated — send `token YOUR_TOKEN` first (printed by `pvm train`)"));
+        }
         continue;
       }
       if (parsed && cmd.name == "json") {
@@ -184,6 +224,12 @@ void ConsoleServer::loop() {
         const ssize_t n = ::recv(c.fd, buf, sizeof buf, 0);
         if (n == 0) {
           c.eof = true;
+          // A last line without its newline (printf status | nc ...) is still a line.
+          if (!c.discarding && !c.in.empty() && c.in.size() <= kMaxLine) {
+            std::string line = clean_line(c.in);
+            if (line.find_first_not_of(" \t") != std::string::npos) c.lines.push_back(std::move(line));
+          }
+          c.in.clear();
         } else if (n < 0 && errno != EAGAIN && errno != EINTR) {
           c.closing = true;
           c.out.clear();
@@ -206,6 +252,7 @@ void ConsoleServer::loop() {
             std::string line = clean_line(raw);
             if (line.find_first_not_of(" \t") == std::string::npos) continue;  // blank lines: nothing to answer
             c.lines.push_back(std::move(line));
+            c.active = std::chrono::steady_clock::now();
           }
           if (c.in.size() > kMaxLine) {  // one reply per overlong line, however long it gets
             if (!c.discarding)
@@ -238,6 +285,17 @@ void ConsoleServer::loop() {
         }
       }
     }
+    const auto now = std::chrono::steady_clock::now();
+    for (auto& c : clients) {
+      if (!c.authed && !c.closing && now - c.opened > kAuthDeadline) {
+        c.out += Reply::error("not authenticated within " + std::to_string(kAuthDeadline.count()) +
+                              " s — closing; send `token YOUR_TOKEN` right after connecting")
+                     .format(c.json) +
+                 "\n";
+        c.closing = true;
+        c.lines.clear();
+      }
+    }
     // Close finished connections (a command in flight still completes in the controller).
     for (size_t i = 0; i < clients.size();) {
       Client& c = clients[i];
@@ -253,6 +311,25 @@ void ConsoleServer::loop() {
         const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
         if (fd < 0) break;
         if (static_cast<int>(clients.size()) >= kMaxClients) {
+          // The connection idle longest (no command in flight) gives up its slot if it has been idle a while.
+          size_t idle = clients.size();
+          for (size_t k = 0; k < clients.size(); ++k) {
+            const Client& c = clients[k];
+            if (!c.inflight && c.out.empty() && !c.closing && (idle == clients.size() || c.active < clients[idle].active))
+              idle = k;
+          }
+          if (idle < clients.size() && std::chrono::steady_clock::now() - clients[idle].active > kIdleEvict) {
+            Client& c = clients[idle];
+            const std::string msg = Reply::error("closed: idle for over " + std::to_string(kIdleEvict.count()) +
+                                                 " s while every console slot was taken")
+                                        .format(c.json) +
+                                    "\n";
+            [[maybe_unused]] auto w = ::send(c.fd, msg.data(), msg.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+            ::close(c.fd);
+            clients.erase(clients.begin() + static_cast<long>(idle));
+          }
+        }
+        if (static_cast<int>(clients.size()) >= kMaxClients) {
           const char msg[] = "error: too many console clients — close one and try again\n";
           [[maybe_unused]] auto w = ::send(fd, msg, sizeof msg - 1, MSG_NOSIGNAL | MSG_DONTWAIT);
           ::close(fd);
@@ -260,6 +337,7 @@ void ConsoleServer::loop() {
         }
         clients.emplace_back();
         clients.back().fd = fd;
+        clients.back().opened = clients.back().active = std::chrono::steady_clock::now();
         greet(clients.back());
       }
     }

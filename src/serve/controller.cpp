@@ -38,22 +38,8 @@ nlohmann::json learning_json(const LearningState& ls) {
           {"predictor_frozen", ls.predictor_frozen}};
 }
 
-constexpr size_t kTextValues = 2000;    // values printed in a text reply
-constexpr size_t kJsonValues = 200000;  // values in a JSON reply
 
-Reply vector_reply(const std::string& what, const std::vector<float>& v) {
-  std::string text = fmt::format("{} ({} values):", what, v.size());
-  const size_t shown = std::min(v.size(), kTextValues);
-  for (size_t i = 0; i < shown; ++i) text += fmt::format(" {:.5g}", v[i]);
-  if (shown < v.size()) text += fmt::format(" ... ({} more; use --json for up to {})", v.size() - shown, kJsonValues);
-  nlohmann::json d = {{"path", what}, {"size", v.size()}};
-  const size_t js = std::min(v.size(), kJsonValues);
-  nlohmann::json arr = nlohmann::json::array();
-  for (size_t i = 0; i < js; ++i) arr.push_back(std::isfinite(v[i]) ? nlohmann::json(v[i]) : nlohmann::json(nullptr));
-  d["values"] = std::move(arr);
-  if (js < v.size()) d["truncated"] = true;
-  return Reply::okay(text, d);
-}
+Reply vector_reply(const std::string& what, std::vector<float> v) { return Reply::vector(what, std::move(v)); }
 
 bool parse_index(const std::string& s, long long& v) {
   if (s.empty() || s.size() > 12) return false;
@@ -401,10 +387,16 @@ Reply Controller::execute(const Command& c, int64_t n) {
     const int64_t k = c.args.empty() ? 1 : std::stoll(c.args[0]);
     paused_ = true;
     step_budget_ = k;
+    const int64_t per = std::max<int64_t>(1, session_.steps_per_boundary);
+    if (tracking_)
+      return Reply::okay(fmt::format("stepping {} frame(s) of {} step(s) each: pauses before step {}", k, per,
+                                     n + k * per));
     return Reply::okay(fmt::format("stepping {} step(s): pauses before step {}", k, n + k));
   }
   if (c.name == "finish") {
     finish_ = true;
+    if (tracking_)
+      return Reply::okay(fmt::format("finishing before step {}: the boxes and video tracked so far are written next", n));
     return Reply::okay(fmt::format("finishing before step {}: final.pvm is written next", n));
   }
   if (c.name == "snapshot") {
@@ -436,11 +428,17 @@ Reply Controller::cmd_set(const Command& c) {
   std::string note = ls.predictor_frozen ? " (the predictor is frozen for good in this run: priming)"
                      : ls.frozen         ? " (masked to 0 while learning is frozen)"
                                          : "";
+  // The values were checked by parse_command.
+  const auto number = [](const std::string& t) {
+    double v = 0;
+    parse_decimal(t, v);
+    return v;
+  };
   if (c.args[0] == "readout_lr") {
-    ls.readout_lr = std::stod(c.args[1]);
+    ls.readout_lr = number(c.args[1]);
     return Reply::okay(fmt::format("readout_lr = {}{}", ls.readout_lr, ls.frozen ? note : ""));
   }
-  const double v = std::stod(c.args[2]);
+  const double v = number(c.args[2]);
   if (c.args[1] == "all") {
     std::fill(ls.layer_lr.begin(), ls.layer_lr.end(), v);
     return Reply::okay(fmt::format("lr of all {} layers = {}{}", nl, v, note));
@@ -501,10 +499,11 @@ Reply Controller::cmd_status(int64_t n) {
                             : step_budget_ > 0 ? fmt::format("stepping ({} left)", step_budget_)
                             : paused_          ? "paused"
                                                : "running";
+  const std::string of = session_.last_step > 0 ? fmt::format(" of {}", session_.last_step) : std::string();
   const std::string text = fmt::format(
-      "step {} of {} ({}), {:.1f} steps/s, lr [{}] readout_lr {:.3g}{}, lateral {} feedback {}, input {}, err [{}]", n,
-      session_.last_step, state, steps_per_s_, lrs, ls.effective_readout_lr(), ls.frozen ? " (frozen)" : "",
-      ls.lateral_factor, ls.feedback_factor, to_string(mode_), errs);
+      "step {}{} ({}), {:.1f} steps/s, lr [{}] readout_lr {:.3g}{}, lateral {} feedback {}, input {}, err [{}]", n, of,
+      state, steps_per_s_, lrs, ls.effective_readout_lr(), ls.frozen ? " (frozen)" : "", ls.lateral_factor,
+      ls.feedback_factor, to_string(mode_), errs);
   nlohmann::json d = {{"step", n},
                       {"last_step", session_.last_step},
                       {"state", state},
@@ -617,8 +616,14 @@ Reply Controller::cmd_get(const std::vector<std::string>& p) {
     size_t next = 2;
     if (p.size() >= 4) {
       long long l = -1, r = -1, c = -1;
-      if (parse_index(p[1], l) && parse_index(p[2], r) && parse_index(p[3], c) && l < nl && r < topo.layers[l].side &&
-          c < topo.layers[l].side) {
+      if (parse_index(p[1], l) && parse_index(p[2], r) && parse_index(p[3], c)) {
+        if (l >= nl)
+          return Reply::error(fmt::format("get unit: no layer {} — this model has layers 0..{}", l, nl - 1));
+        const int side = topo.layers[l].side;
+        if (r >= side || c >= side)
+          return Reply::error(fmt::format("get unit: no unit at row {} column {} of layer {} — its rows and columns "
+                                          "are 0..{}",
+                                          r, c, l, side - 1));
         u = topo.unit(static_cast<int>(l), static_cast<int>(r), static_cast<int>(c)).id;
         next = 4;
       }

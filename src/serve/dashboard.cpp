@@ -3,6 +3,7 @@
 #include <httplib.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
@@ -13,6 +14,9 @@ namespace pvm {
 
 namespace {
 constexpr auto kCaptureInterval = std::chrono::milliseconds(200);  // at most 5 copies per second, all clients
+constexpr size_t kMaxBody = 64 * 1024;  // request body
+constexpr size_t kMaxLine = 4096;       // a command, as on the console
+constexpr int kWorkers = 32;            // connections served at once
 }
 
 struct DashboardServer::Impl {
@@ -58,19 +62,52 @@ DashboardServer::DashboardServer(Controller& ctl, const std::string& addr, int p
     : impl_(std::make_unique<Impl>(ctl, std::move(token))) {
   Impl& im = *impl_;
   httplib::Server& s = im.svr;
-  s.set_read_timeout(5, 0);
+  // Each connection holds a worker while it is read, so idle or slow clients can occupy workers for
+  // up to the read timeout each: enough workers that a few of them cannot lock the others out, and
+  // short timeouts.
+  s.set_read_timeout(3, 0);
   s.set_write_timeout(5, 0);
-  s.set_keep_alive_timeout(5);
-  s.set_payload_max_length(64 * 1024);
-  s.new_task_queue = [] { return new httplib::ThreadPool(4); };
+  s.set_keep_alive_timeout(3);
+  s.set_payload_max_length(kMaxBody);
+  s.new_task_queue = [] { return new httplib::ThreadPool(kWorkers); };
   s.set_pre_routing_handler([&im](const httplib::Request& req, httplib::Response& res) {
     res.set_header("Cache-Control", "no-store");
     res.set_header("X-Content-Type-Options", "nosniff");
+    // Runs before the body is read. cpp-httplib 0.11 does not bound a chunked body, so a request
+    // without a Content-Length is refused here, and one whose length is over the limit too (with a
+    // reason rather than an empty 413).
+    if (req.has_header("Transfer-Encoding")) {
+      res.status = 411;
+      res.set_header("Connection", "close");
+      res.set_content("length required: send the command with a Content-Length (at most 65536 bytes), not chunked\n",
+                      "text/plain");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    if (req.has_header("Content-Length")) {
+      const std::string v = req.get_header_value("Content-Length");
+      if (v.size() > 9 || std::strtoull(v.c_str(), nullptr, 10) > kMaxBody) {
+        res.status = 413;
+        res.set_header("Connection", "close");
+        res.set_content("payload too large: a request body holds at most 65536 bytes (a command line at most 4096)\n",
+                        "text/plain");
+        return httplib::Server::HandlerResponse::Handled;
+      }
+    }
     if (im.authorized(req)) return httplib::Server::HandlerResponse::Unhandled;
     res.status = 403;
     res.set_content("forbidden: this dashboard needs its token — open the address `pvm train` printed (…/?token=…)\n",
                     "text/plain");
     return httplib::Server::HandlerResponse::Handled;
+  });
+  // Errors without a body of their own (unknown path, wrong method) say what the routes are.
+  s.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    if (res.status == 404)
+      res.set_content("not found: " + req.method + " " + req.path +
+                          " — the dashboard serves GET /, GET /api/status, GET /api/panels.jpg and POST /api/command\n",
+                      "text/plain");
+    else
+      res.set_content("error " + std::to_string(res.status) + "\n", "text/plain");
   });
   s.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(dashboard_html(), "text/html; charset=utf-8");
@@ -90,10 +127,17 @@ DashboardServer::DashboardServer(Controller& ctl, const std::string& addr, int p
     }
   });
   s.Post("/api/command", [&im](const httplib::Request& req, httplib::Response& res) {
-    std::string line = req.body;
-    if (line.size() > 4096) line.resize(4096);
-    for (char& c : line)
+    std::string line;
+    for (char c : req.body) {
       if (c == '\n' || c == '\r') c = ' ';
+      if (c != '\0') line += c;  // as on the console
+    }
+    if (line.size() > kMaxLine) {
+      res.set_content(Reply::error("command too long (over " + std::to_string(kMaxLine) + " bytes) — not run")
+                          .format(true),
+                      "application/json");
+      return;
+    }
     Reply r = im.ctl.call(line, std::chrono::seconds(10));
     res.set_content(r.format(true), "application/json");
   });

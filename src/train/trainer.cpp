@@ -9,6 +9,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -82,6 +83,26 @@ nlohmann::json decode_data_hex(const nlohmann::json& hex) {
     out.push_back(p);
   }
   return out;
+}
+
+// A snapshot asked for by a command (console, dashboard) must not replace anything but a snapshot: not
+// the run's data, not its log, not a device, not another kind of file.
+void check_snapshot_target(const std::string& p, const std::vector<std::string>& data, const std::string& log) {
+  const fs::path path(p);
+  if (path.extension() != ".pvm")
+    throw UsageError("snapshot " + p + ": a snapshot's file name ends in .pvm — e.g. snapshot before_change.pvm");
+  std::error_code ec;
+  if (!fs::exists(fs::symlink_status(path, ec))) return;
+  if (!fs::is_regular_file(fs::symlink_status(path, ec)))
+    throw UsageError("snapshot " + p + ": exists and is not a regular file — choose another name");
+  for (const std::string& in : data)
+    if (fs::equivalent(path, in, ec)) throw UsageError("snapshot " + p + ": is the run's data — choose another name");
+  if (fs::equivalent(path, log, ec)) throw UsageError("snapshot " + p + ": is the run's log — choose another name");
+  char head[8] = {};
+  std::ifstream f(p, std::ios::binary);
+  f.read(head, sizeof head);
+  if (f.gcount() != 8 || std::memcmp(head, "PVMSNAP", 8) != 0)
+    throw UsageError("snapshot " + p + ": exists and is not a pvm snapshot, so it is not replaced — choose another name");
 }
 
 struct LogRow {
@@ -240,7 +261,9 @@ int run_train(const TrainOptions& opt) {
     session.first_step = first;
     session.last_step = last;
     session.save_snapshot = [&](const std::string& path) {
-      const std::string p = fs::path(path).has_parent_path() ? path : (fs::path(opt.out_dir) / path).string();
+      // Relative to the run's output folder (the console's user need not know the process's folder).
+      const std::string p = fs::path(path).is_absolute() ? path : (fs::path(opt.out_dir) / path).string();
+      check_snapshot_target(p, data, csv_path.string());
       save_network(p, *net, run_meta());
       return p;
     };

@@ -104,6 +104,7 @@ class Background {
     return exited_ ? code_ : -1;
   }
   std::string log() const { return read_file(log_); }
+  void signal(int sig) { ::kill(pid_, sig); }
 
  private:
   std::string log_;
@@ -157,6 +158,7 @@ class Conn {
     send_raw(c + "\n");
     return line();
   }
+  void shutdown_write() { ::shutdown(fd_, SHUT_WR); }
 
  private:
   int fd_ = -1;
@@ -437,13 +439,177 @@ TEST(ServeCli, TrackWithADashboardServesThePanelsAndRefusesLearningCommands) {
   EXPECT_NE(c.cmd("set lr all 0.1").find("not available in `pvm track`"), std::string::npos);
   EXPECT_NE(c.cmd("dream on").find("not available in `pvm track`"), std::string::npos);
   EXPECT_EQ(c.cmd("get unit 0 hidden").rfind("ok unit 0", 0), 0u);
+  // A tracker's "step" is a frame of settle steps, and it runs until its video ends.
+  const std::string st = c.cmd("status");
+  EXPECT_EQ(st.find(" of 0"), std::string::npos) << st;
+  const std::string stepped = c.cmd("step");
+  EXPECT_NE(stepped.find("stepping 1 frame(s) of 20000 step(s) each: pauses before step " +
+                         std::to_string(step_of(st) + 20000)),
+            std::string::npos)
+      << stepped;
   httplib::Client http("127.0.0.1", dport);
   auto img = http.Get("/api/panels.jpg");
   ASSERT_TRUE(img);
   EXPECT_EQ(img->status, 200);
-  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  const std::string fin = c.cmd("finish");
+  EXPECT_EQ(fin.rfind("ok finishing", 0), 0u);
+  EXPECT_NE(fin.find("the boxes and video tracked so far are written next"), std::string::npos) << fin;
   EXPECT_EQ(p.wait_exit(), 0) << p.log();
   EXPECT_NE(p.log().find("pvm track:"), std::string::npos) << p.log();
+}
+
+// Paused, a tracker still stops on SIGINT / SIGTERM (it once waited for a `resume`).
+TEST(ServeCli, PausedTrackerStopsOnASignal) {
+  const std::string frames = make_frames("track_sig_frames", 20);
+  const std::string out = temp_dir("track_sig_out");
+  std::string o;
+  ASSERT_EQ(run_command(kPvm + " train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                            " --steps 50 --no-progress --out " + out,
+                        o),
+            0)
+      << o;
+  for (int sig : {SIGINT, SIGTERM}) {
+    Background p("track --snapshot " + out + "/final.pvm --data " + frames + " --settle 20000 --console 0 --out " +
+                     out + "/boxes.csv",
+                 out + "/track_sig_log" + std::to_string(sig) + ".txt");
+    const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+    Conn c(port);
+    c.line();
+    const std::string paused = c.cmd("pause");
+    EXPECT_NE(paused.find("paused"), std::string::npos) << paused << "\n" << p.log();
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    p.signal(sig);
+    EXPECT_EQ(p.wait_exit(std::chrono::seconds(10)), 128 + sig) << p.log();
+    EXPECT_TRUE(fs::exists(out + "/boxes.csv")) << p.log();
+  }
+}
+
+// What one client could do to the run or to the other clients is refused (a probe found each).
+TEST(ServeCli, ServersRefuseWhatWouldHurtTheRunOrOtherClients) {
+  const std::string frames = make_frames("hurt_frames");
+  const std::string out = temp_dir("hurt_out");
+  ::setenv("PVM_CONSOLE_AUTH_S", "2", 1);
+  Background p(train_args(frames, out, "--console 0 --dashboard 0 --token abcdefghijkl"), out + "/log.txt");
+  ::unsetenv("PVM_CONSOLE_AUTH_S");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  const int dport = std::stoi(p.wait_for("dashboard: http://127\\.0\\.0\\.1:(\\d+)/"));
+  auto raw_http = [&](const std::string& request) {
+    Conn h(dport);
+    h.send_raw(request);
+    std::string all;
+    for (std::string l = h.line(); l != "<closed>" && l != "<timeout>"; l = h.line()) all += l + "\n";
+    return all;
+  };
+  // A chunked body is refused before it is read (cpp-httplib would buffer it without a bound).
+  std::string r = raw_http("POST /api/command?token=abcdefghijkl HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: "
+                           "chunked\r\nConnection: close\r\n\r\n10\r\nstatus          \r\n0\r\n\r\n");
+  EXPECT_NE(r.find("411"), std::string::npos) << r;
+  EXPECT_NE(r.find("send the command with a Content-Length"), std::string::npos) << r;
+  r = raw_http("POST /api/command?token=abcdefghijkl HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n"
+               "Connection: close\r\n\r\n");
+  EXPECT_NE(r.find("413"), std::string::npos) << r;
+  EXPECT_NE(r.find("a request body holds at most 65536 bytes"), std::string::npos) << r;
+  httplib::Client http("127.0.0.1", dport);
+  auto nf = http.Get("/nonexistent?token=abcdefghijkl");
+  ASSERT_TRUE(nf);
+  EXPECT_EQ(nf->status, 404);
+  EXPECT_NE(nf->body.find("the dashboard serves GET /"), std::string::npos) << nf->body;
+  // A command over 4,096 bytes is refused, not cut and run ("step" + spaces + "7" once ran `step`).
+  auto longc = http.Post("/api/command?token=abcdefghijkl", "step" + std::string(4093, ' ') + "7", "text/plain");
+  ASSERT_TRUE(longc);
+  EXPECT_NE(longc->body.find("command too long"), std::string::npos) << longc->body;
+  auto st = http.Post("/api/command?token=abcdefghijkl", "status", "text/plain");
+  ASSERT_TRUE(st);
+  EXPECT_NE(st->body.find("(running)"), std::string::npos) << st->body;
+  // Idle connections do not lock the others out (4 of them once did, for 5 s each).
+  {
+    std::vector<std::unique_ptr<Conn>> idle;
+    for (int i = 0; i < 8; ++i) idle.push_back(std::make_unique<Conn>(dport));
+    const auto t0 = std::chrono::steady_clock::now();
+    auto s2 = http.Get("/api/status?token=abcdefghijkl");
+    ASSERT_TRUE(s2);
+    EXPECT_EQ(s2->status, 200);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  }
+
+  // Console: a connection that does not authenticate in time, or sends 3 other lines, is closed.
+  {
+    Conn silent(port);
+    silent.line();
+    const std::string bye = silent.line(6000);
+    EXPECT_NE(bye.find("not authenticated within 2 s"), std::string::npos) << bye;
+    EXPECT_EQ(silent.line(3000), "<closed>");
+  }
+  {
+    Conn chatty(port);
+    chatty.line();
+    chatty.cmd("status");
+    chatty.cmd("help");
+    EXPECT_NE(chatty.cmd("status").find("not authenticated after 3 lines"), std::string::npos);
+    EXPECT_EQ(chatty.line(3000), "<closed>");
+    Conn wrong(port);
+    wrong.line();
+    EXPECT_NE(wrong.cmd("token").find("token"), std::string::npos);  // its usage, not "not authenticated"
+  }
+  // The last line before the end of the input is answered though it has no newline.
+  {
+    Conn piped(port);
+    piped.send_raw("token abcdefghijkl\nget step");
+    piped.shutdown_write();
+    piped.line();
+    EXPECT_EQ(piped.line(), "ok authenticated");
+    EXPECT_EQ(piped.line().rfind("ok step ", 0), 0u);
+  }
+  Conn c(port);
+  c.line();
+  ASSERT_EQ(c.cmd("token abcdefghijkl"), "ok authenticated");
+  // Rates that would end the run on NaN, and numbers that are not decimal.
+  EXPECT_NE(c.cmd("set lr all 1e308").find("is above 1"), std::string::npos);
+  EXPECT_NE(c.cmd("set readout_lr 5").find("is above 1"), std::string::npos);
+  EXPECT_NE(c.cmd("set lr all 0x10").find("is not a learning rate"), std::string::npos);
+  EXPECT_EQ(c.cmd("set lr all 1e-320").rfind("ok lr of all", 0), 0u);
+  EXPECT_EQ(c.cmd("set lr all -0"), "ok lr of all 2 layers = 0");
+  EXPECT_EQ(c.cmd("get step --json --json").rfind("{\"data\"", 0), 0u);
+  EXPECT_NE(c.cmd("get unit 1 5 5").find("no unit at row 5 column 5 of layer 1"), std::string::npos);
+  // Snapshots replace nothing but snapshots: not the data, not the log, not other files.
+  const std::string copy = out + "/data_copy.avi";
+  std::ofstream(copy) << "video";
+  EXPECT_NE(c.cmd("snapshot " + copy).find("ends in .pvm"), std::string::npos);
+  EXPECT_NE(c.cmd("snapshot train_log.csv").find("ends in .pvm"), std::string::npos);
+  std::ofstream(out + "/notes.pvm") << "my notes";
+  EXPECT_NE(c.cmd("snapshot notes.pvm").find("is not a pvm snapshot, so it is not replaced"), std::string::npos);
+  EXPECT_EQ(read_file(out + "/notes.pvm"), "my notes");
+  EXPECT_EQ(read_file(copy), "video");
+  // Relative paths are inside OUT, and an earlier snapshot may be replaced.
+  EXPECT_NE(c.cmd("snapshot sub_snap.pvm").find("written to " + out + "/sub_snap.pvm"), std::string::npos);
+  EXPECT_EQ(c.cmd("snapshot sub_snap.pvm").rfind("ok snapshot", 0), 0u);
+  EXPECT_TRUE(p.running());
+  EXPECT_EQ(c.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
+}
+
+// With every console slot taken, one that has been idle long enough gives its place to a newcomer.
+TEST(ServeCli, IdleConsoleConnectionsGiveWayWhenTheSlotsAreFull) {
+  const std::string frames = make_frames("evict_frames");
+  const std::string out = temp_dir("evict_out");
+  ::setenv("PVM_CONSOLE_IDLE_S", "2", 1);
+  Background p(train_args(frames, out, "--console 0"), out + "/log.txt");
+  ::unsetenv("PVM_CONSOLE_IDLE_S");
+  const int port = std::stoi(p.wait_for("console: nc 127\\.0\\.0\\.1 (\\d+)"));
+  std::vector<std::unique_ptr<Conn>> held;
+  for (int i = 0; i < 32; ++i) {
+    held.push_back(std::make_unique<Conn>(port));
+    EXPECT_EQ(held.back()->line().rfind("ok pvm console", 0), 0u);
+  }
+  Conn busy(port);  // all 32 slots were active a moment ago
+  EXPECT_NE(busy.line().find("too many console clients"), std::string::npos);
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  Conn late(port);
+  EXPECT_EQ(late.line().rfind("ok pvm console", 0), 0u);
+  EXPECT_EQ(late.cmd("status").rfind("ok step", 0), 0u);
+  EXPECT_NE(held.front()->line().find("closed: idle for over 2 s"), std::string::npos);
+  EXPECT_EQ(late.cmd("finish").rfind("ok finishing", 0), 0u);
+  EXPECT_EQ(p.wait_exit(), 0) << p.log();
 }
 
 TEST(ServeCli, BadServeOptionsAreOneLineErrors) {

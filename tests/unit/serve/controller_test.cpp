@@ -73,7 +73,9 @@ struct TinyRun {
     auto f = ctl.submit(line);
     ctl.drain_for_test(net.steps_done());
     EXPECT_EQ(f.wait_for(std::chrono::seconds(0)), std::future_status::ready) << line;
-    return f.get();
+    Reply r = f.get();
+    r.resolve();
+    return r;
   }
 };
 
