@@ -82,6 +82,9 @@ std::shared_future<Reply> Controller::submit(const std::string& line) {
       d.push_back({{"name", ci.name}, {"usage", ci.usage}, {"help", ci.help}});
     }
     if (text.empty()) return ready(Reply::error("help: no command '" + c.args[0] + "' — type `help` for the list"));
+    if (tracking_)
+      text += " (in `pvm track` only status, pause, resume, step, finish, get and nanscheck: the network is frozen "
+              "and its frames come from the video)";
     return ready(Reply::okay((c.args.empty() ? "commands: " : "") + text, d));
   }
   if (c.name == "json" || c.name == "token" || c.name == "quit")
@@ -483,6 +486,9 @@ Reply Controller::cmd_input(const Command& c) {
   std::string text = fmt::format("{} {}", c.name, on ? "on" : "off");
   if (on && before != InputMode::kNone && before != m)
     text += fmt::format(" ({} off: one input mode at a time)", to_string(before));
+  if (!on && before != m)
+    text += before == InputMode::kNone ? " (it was not on: the input is the frame)"
+                                       : fmt::format(" (it was not on; {} stays on)", to_string(before));
   return Reply::okay(text, {{"input_mode", to_string(mode_)}});
 }
 
@@ -500,15 +506,17 @@ Reply Controller::cmd_status(int64_t n) {
                             : paused_          ? "paused"
                                                : "running";
   const std::string of = session_.last_step > 0 ? fmt::format(" of {}", session_.last_step) : std::string();
+  // Paused, no step runs: the rate sampled before the pause is not the rate now.
+  const double rate = paused_ && step_budget_ == 0 && !finish_ ? 0.0 : steps_per_s_;
   const std::string text = fmt::format(
       "step {}{} ({}), {:.1f} steps/s, lr [{}] readout_lr {:.3g}{}, lateral {} feedback {}, input {}, err [{}]", n, of,
-      state, steps_per_s_, lrs, ls.effective_readout_lr(), ls.frozen ? " (frozen)" : "", ls.lateral_factor,
+      state, rate, lrs, ls.effective_readout_lr(), ls.frozen ? " (frozen)" : "", ls.lateral_factor,
       ls.feedback_factor, to_string(mode_), errs);
   nlohmann::json d = {{"step", n},
                       {"last_step", session_.last_step},
                       {"state", state},
                       {"paused", paused_.load()},
-                      {"steps_per_s", steps_per_s_},
+                      {"steps_per_s", rate},
                       {"learning", learning_json(ls)},
                       {"input_mode", to_string(mode_)},
                       {"prediction_error", st.prediction_error},

@@ -344,6 +344,15 @@ TEST(ServeControl, DeepDreamNeedsNetworkSupportOrWorks) {
   Reply d = r.now("deep_dream on");
   EXPECT_EQ(d.format(false).find('\n'), std::string::npos);
   EXPECT_TRUE(d.ok) << d.text;  // the network implements deep dream
+  // Turning off a mode that is not on says so, and what stays on.
+  Reply off = r.now("dream off");
+  EXPECT_EQ(off.text, "dream off (it was not on; deep_dream stays on)");
+  EXPECT_EQ(off.data["input_mode"], "deep_dream");
+  EXPECT_EQ(r.now("deep_dream off").text, "deep_dream off");
+  EXPECT_EQ(r.now("gray off").text, "gray off (it was not on: the input is the frame)");
+  // In a tracker, help says which commands apply.
+  r.ctl.set_tracking(true);
+  EXPECT_NE(r.now("help").text.find("in `pvm track` only status, pause"), std::string::npos);
 }
 
 TEST(ServeInput, ModesTouchTheRightPixels) {
