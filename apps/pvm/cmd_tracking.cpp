@@ -122,6 +122,36 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
 
 }  // namespace
 
+namespace {
+
+// Moves a finished bench run from `stage` into `out`, first removing what an earlier run wrote there
+// (the files and folders `pvm bench` writes; anything else in the folder is left alone).
+void publish_bench_outputs(const fs::path& stage, const fs::path& out) {
+  static const char* const kOwned[] = {"results",     "videos",        "report.html",   "summary.csv",
+                                       "summary.json", "per_sequence.csv", "success.png", "precision.png",
+                                       "accuracy.png", "training.png"};
+  std::error_code ec;
+  std::vector<fs::path> old;
+  for (const auto& e : fs::directory_iterator(out, ec)) {
+    const std::string n = e.path().filename().string();
+    const bool owned = std::find(std::begin(kOwned), std::end(kOwned), n) != std::end(kOwned) ||
+                       (n.rfind("presence_", 0) == 0 && e.path().extension() == ".png");
+    if (owned) old.push_back(e.path());
+  }
+  for (const auto& p : old) {
+    fs::remove_all(p, ec);
+    if (ec) throw UsageError("cannot replace " + p.string() + " of an earlier run: " + ec.message() +
+                             " — remove it, or choose another --out");
+  }
+  for (const auto& e : fs::directory_iterator(stage, ec)) {
+    fs::rename(e.path(), out / e.path().filename(), ec);
+    if (ec) throw UsageError("cannot move " + e.path().string() + " into " + out.string() + ": " + ec.message());
+  }
+  fs::remove_all(stage, ec);
+}
+
+}  // namespace
+
 int cmd_bench(const BenchOptions& o) {
   const Protocol protocol = o.protocol == "otb" ? Protocol::kOtb : Protocol::kPvm;
   if (o.protocol != "otb" && o.protocol != "pvm")
@@ -156,10 +186,15 @@ int cmd_bench(const BenchOptions& o) {
   // Each sequence's results go to a file named after it: two of one name would overwrite each other.
   std::map<std::string, const Sequence*> by_file;
   for (const Sequence& q : seqs) {
-    auto [it, fresh] = by_file.emplace(sanitize_file_name(q.name), &q);
-    if (!fresh)
+    const std::string file = sanitize_file_name(q.name);
+    auto [it, fresh] = by_file.emplace(file, &q);
+    if (fresh) continue;
+    if (it->second->name == q.name)
       throw UsageError("two sequences are both named '" + q.name + "' (" + it->second->path + " and " + q.path +
                        ") — their results would overwrite each other; give each --data once, or rename one");
+    throw UsageError("the sequences '" + it->second->name + "' (" + it->second->path + ") and '" + q.name + "' (" +
+                     q.path + ") both give the result file name '" + file +
+                     ".txt' (characters other than letters, digits, '.', '_' and '-' become '_') — rename one");
   }
   std::error_code ec;
   // Results inside a data folder would be read as data by the next run over it (the annotated videos and
@@ -180,11 +215,44 @@ int cmd_bench(const BenchOptions& o) {
                          "choose an --out outside it");
     }
   }
-  fs::create_directories(o.out_dir, ec);
-  if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
   // Build every tracker first, so that a bad name or snapshot fails before any work.
   std::vector<std::unique_ptr<Tracker>> trackers;
   for (const auto& n : names) trackers.push_back(build_tracker(n, o));
+  {
+    // Reports and result folders are named after the trackers' names: two snapshots called alike
+    // (a/final.pvm and b/x/final.pvm) would share them.
+    std::map<std::string, size_t> by_name;
+    for (size_t k = 0; k < trackers.size(); ++k) {
+      std::string low = sanitize_file_name(trackers[k]->name());
+      std::transform(low.begin(), low.end(), low.begin(), [](unsigned char ch) { return std::tolower(ch); });
+      auto [it, fresh] = by_name.emplace(low, k);
+      if (!fresh)
+        throw UsageError("--trackers '" + names[it->second] + "' and '" + names[k] + "' are both named '" +
+                         trackers[k]->name() +
+                         "' in the report — their results would overwrite each other; give the snapshots file names "
+                         "that differ (e.g. copy one to another name)");
+    }
+  }
+  // Everything is written into a staging folder inside --out, which replaces the earlier outputs only
+  // once the whole run has succeeded: a run never leaves stale or half-written results beside new ones.
+  const fs::path out_final = o.out_dir;
+  const bool out_existed = fs::exists(out_final, ec);
+  fs::create_directories(out_final, ec);
+  if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
+  const fs::path stage = out_final / ".pvm-bench-partial";
+  fs::remove_all(stage, ec);
+  struct StageGuard {
+    fs::path dir, out;
+    bool remove_out = false, done = false;
+    ~StageGuard() {
+      std::error_code e;
+      if (done) return;
+      fs::remove_all(dir, e);
+      if (remove_out && fs::is_empty(out, e)) fs::remove(out, e);  // a folder made for a run that failed
+    }
+  } stage_guard{stage, out_final, !out_existed};
+  BenchOptions so = o;
+  so.out_dir = stage.string();
   // And every output folder, so that one blocked by a file fails before any work too.
   auto make_dir = [&](const fs::path& d) {
     fs::create_directories(d, ec);
@@ -192,8 +260,8 @@ int cmd_bench(const BenchOptions& o) {
       throw UsageError("cannot create the output folder '" + d.string() + "'" + (ec ? ": " + ec.message() : "") +
                        " — remove what is in the way or choose another --out");
   };
-  for (const auto& tr : trackers) make_dir(fs::path(o.out_dir) / "results" / sanitize_file_name(tr->name()));
-  if (o.videos) make_dir(fs::path(o.out_dir) / "videos");
+  for (const auto& tr : trackers) make_dir(fs::path(so.out_dir) / "results" / sanitize_file_name(tr->name()));
+  if (o.videos) make_dir(fs::path(so.out_dir) / "videos");
 
   std::vector<TrackerReport> reports(trackers.size());
   std::atomic<size_t> next{0};
@@ -208,7 +276,7 @@ int cmd_bench(const BenchOptions& o) {
         TrackerReport& rep = reports[k];
         rep.tracker = tr.name();
         if (auto* p = dynamic_cast<PvmTracker*>(&tr)) rep.training_steps = p->training_steps();
-        const fs::path dir = fs::path(o.out_dir) / "results" / sanitize_file_name(rep.tracker);
+        const fs::path dir = fs::path(so.out_dir) / "results" / sanitize_file_name(rep.tracker);
         fs::create_directories(dir);
         for (const Sequence& seq : seqs) {
           SequenceRun run = run_sequence(tr, seq, protocol, o.resolution, o.videos);
@@ -237,9 +305,9 @@ int cmd_bench(const BenchOptions& o) {
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);
 
-  write_report(o.out_dir, reports, protocol);
+  write_report(so.out_dir, reports, protocol, protocol == Protocol::kPvm ? o.resolution : 96);
   if (o.videos) {
-    const fs::path vdir = fs::path(o.out_dir) / "videos";
+    const fs::path vdir = fs::path(so.out_dir) / "videos";
     fs::create_directories(vdir);
     for (size_t s = 0; s < seqs.size(); ++s) {
       std::vector<SequenceRun*> runs;
@@ -252,7 +320,9 @@ int cmd_bench(const BenchOptions& o) {
   for (const auto& r : reports)
     std::printf("%-28s %8.3f %8.3f %8.3f %8.1f %9.2f\n", r.tracker.c_str(), r.total.auc, r.total.precision_at_20,
                 r.total.accuracy_at_1, r.total.presence_score, 1000 * r.total.mean_seconds_per_frame);
-  std::printf("\nreport: %s\n", (fs::path(o.out_dir) / "report.html").c_str());
+  publish_bench_outputs(stage, out_final);
+  stage_guard.done = true;
+  std::printf("\nreport: %s\n", (out_final / "report.html").c_str());
   return 0;
 }
 

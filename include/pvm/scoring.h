@@ -84,7 +84,8 @@ void attach_ground_truth(SequenceRun& run, const Sequence& seq, Protocol protoco
 Metrics score_runs(const std::vector<SequenceRun>& runs, Protocol protocol);
 
 // The metric definitions printed into every report (plain text, one paragraph per metric).
-std::string metric_definitions(Protocol protocol);
+// `resolution`: the side frames are resized to under the pvm protocol (--resolution).
+std::string metric_definitions(Protocol protocol, int resolution = 96);
 
 // Per-sequence result file: one line per frame, "x,y,w,h,seconds" or "absent,seconds", after '#'
 // comment lines naming tracker, sequence, size (WxH) and first_frame. Only the outputs are stored:
@@ -94,7 +95,10 @@ std::string metric_definitions(Protocol protocol);
 void write_sequence_result(const std::string& path, const SequenceRun& run);
 SequenceRun read_sequence_result(const std::string& path, const std::string& tracker, const std::string& sequence);
 
-// `name` made safe as a file name: characters outside [A-Za-z0-9._-] become '_' ("pvm:a/b" -> "pvm_a_b").
+// `name` made safe as a file name: ASCII characters outside [A-Za-z0-9._-] become '_' ("pvm:a/b" ->
+// "pvm_a_b"); other bytes (UTF-8: "日本", "café") are kept, so that such names stay apart. A name longer
+// than 120 bytes is cut (at a character boundary) and followed by '-' and 8 hex digits of its hash, so
+// that file names stay under the file system's 255-byte limit and long names that share a start differ.
 std::string sanitize_file_name(const std::string& name);
 
 // One tracker's results, for the report.
@@ -109,6 +113,7 @@ struct TrackerReport {
 // Writes summary.csv, summary.json, report.html (inline SVG plots: success, precision, accuracy
 // curves of all trackers, presence pie per tracker, and each metric against training steps when
 // trackers carry training_steps) and the same plots as PNG files into `dir`.
-void write_report(const std::string& dir, const std::vector<TrackerReport>& reports, Protocol protocol);
+void write_report(const std::string& dir, const std::vector<TrackerReport>& reports, Protocol protocol,
+                  int resolution = 96);
 
 }  // namespace pvm

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "pvm/box.h"
 #include "pvm/errors.h"
 #include "pvm/scoring.h"
@@ -171,10 +173,12 @@ Metrics score_runs(const std::vector<SequenceRun>& runs, Protocol protocol) {
   return m;
 }
 
-std::string metric_definitions(Protocol protocol) {
+std::string metric_definitions(Protocol protocol, int resolution) {
+  const std::string side = fmt::format("{}x{}", resolution, resolution);
   std::string s;
   if (protocol == Protocol::kPvm) {
-    s += "Protocol (PVM, PVM_SPEC.md 6.1): every frame is resized to 96x96 (bilinear) and the ground truth (GT) box "
+    s += "Protocol (PVM, PVM_SPEC.md 6.1): every frame is resized to " + side +
+         " (bilinear) and the ground truth (GT) box "
          "is scaled with it. Frames before the first GT box are recorded as absent for GT and tracker. The first "
          "frame with a GT box primes the tracker (if priming fails the GT is recorded as the output and priming is "
          "retried on the next frame); the priming frame and every later frame are tracked. All frames count.\n\n";
@@ -187,8 +191,8 @@ std::string metric_definitions(Protocol protocol) {
          "frames have IoU 0 and no distance.\n\n";
     s += "Success(theta) = #{frames with IoU > theta} / N_present for theta = linspace(0, 1, 100). AUC = the sum of "
          "the 100 Success values / 100.\n\n";
-    s += "Precision(rho) = #{TP frames with dist_px < rho} / N_present for rho = 0, 1, ..., 50 pixels at 96x96, "
-         "reported at rho = 20 (P@20). Frames with the target present but no tracker box count as misses. Relative "
+    s += "Precision(rho) = #{TP frames with dist_px < rho} / N_present for rho = 0, 1, ..., 50 pixels at " + side +
+         ", reported at rho = 20 (P@20). Frames with the target present but no tracker box count as misses. Relative "
          "precision is the same with dist_rel < rho for rho = 0, 0.01, ..., 0.5, reported at 0.2.\n\n";
     s += "Accuracy(phi) = fraction of ALL frames where 2|rel_x| <= phi and 2|rel_y| <= phi, with rel = ((cxG - "
          "cxT) / (wG + 1/W), (cyG - cyT) / (hG + 1/H)) for TP frames, rel = (0, 0) for TN frames (always right) "

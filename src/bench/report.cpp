@@ -70,7 +70,9 @@ constexpr size_t kMaxLabel = 34;
 
 std::string shorten(const std::string& s) {
   if (s.size() <= kMaxLabel) return s;
-  return s.substr(0, kMaxLabel - 3) + "...";
+  size_t cut = kMaxLabel - 3;
+  while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;  // not inside a UTF-8 character
+  return s.substr(0, cut) + "...";
 }
 
 std::string tick_label(double v, bool large) {
@@ -453,7 +455,8 @@ const std::vector<std::string> kTableHeader = {"frames", "present", "AUC", "P@20
 
 }  // namespace
 
-void write_report(const std::string& dir, const std::vector<TrackerReport>& reports, Protocol protocol) {
+void write_report(const std::string& dir, const std::vector<TrackerReport>& reports, Protocol protocol,
+                  int resolution) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) {
@@ -490,7 +493,7 @@ void write_report(const std::string& dir, const std::vector<TrackerReport>& repo
   // --- JSON
   nlohmann::json j;
   j["protocol"] = protocol_name(protocol);
-  j["metric_definitions"] = metric_definitions(protocol);
+  j["metric_definitions"] = metric_definitions(protocol, resolution);
   j["trackers"] = nlohmann::json::array();
   for (size_t k = 0; k < reports.size(); ++k) {
     const TrackerReport& r = reports[k];
@@ -513,7 +516,8 @@ void write_report(const std::string& dir, const std::vector<TrackerReport>& repo
   // --- plots
   LinePlot success = unit_plot("Success", "overlap threshold", "fraction of frames with the target", 1, 0.1);
   LinePlot precision =
-      unit_plot("Precision", otb ? "centre error threshold (px, native)" : "centre error threshold (px at 96x96)",
+      unit_plot("Precision", otb ? "centre error threshold (px, native)"
+                    : fmt::format("centre error threshold (px at {}x{})", resolution, resolution),
                 "fraction of frames with the target", 50, 5);
   LinePlot accuracy =
       unit_plot("Accuracy", "phi (2|rel| <= phi; 1 = centre inside the GT box)", "fraction of all frames", 2, 0.2);
@@ -590,7 +594,8 @@ void write_report(const std::string& dir, const std::vector<TrackerReport>& repo
        ".defs p{max-width:60em}</style>\n</head>\n<body>\n";
   h += "<h1>pvm benchmark report</h1>\n";
   h += fmt::format("<p>Protocol: <b>{}</b> ({}). Trackers: {}.</p>\n", protocol_name(protocol),
-                   otb ? "OTB one-pass evaluation at native resolution" : "PVM_SPEC.md 6.1/6.2 at 96x96",
+                   otb ? std::string("OTB one-pass evaluation at native resolution")
+                       : fmt::format("PVM_SPEC.md 6.1/6.2 at {}x{}", resolution, resolution),
                    reports.size());
 
   h += "<h2>Summary</h2>\n<table>\n";
@@ -640,7 +645,7 @@ void write_report(const std::string& dir, const std::vector<TrackerReport>& repo
   h += "</table>\n";
 
   h += "<h2>Metric definitions</h2>\n<div class=\"defs\">\n";
-  const std::string defs = metric_definitions(protocol);
+  const std::string defs = metric_definitions(protocol, resolution);
   size_t pos = 0;
   while (pos < defs.size()) {
     size_t end = defs.find("\n\n", pos);

@@ -1,6 +1,7 @@
 // Per-sequence result files: a tracker's output box (or "absent") and track() time per frame, as plain
 // text any tool can write or score.
 #include <fmt/format.h>
+#include <xxhash.h>
 
 #include <cctype>
 #include <charconv>
@@ -48,19 +49,35 @@ constexpr const char* kFormatHint =
 std::string sanitize_file_name(const std::string& name) {
   std::string s = name;
   for (char& c : s) {
-    const bool ok = std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
+    const unsigned char u = static_cast<unsigned char>(c);
+    const bool ok = u >= 0x80 || std::isalnum(u) || c == '.' || c == '_' || c == '-';
     if (!ok) c = '_';
   }
   if (s.empty() || s == "." || s == "..") s = "_" + s;
+  constexpr size_t kKeep = 100, kMax = 120;
+  if (s.size() > kMax) {
+    size_t cut = kKeep;
+    while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;  // not inside a character
+    s = s.substr(0, cut) + fmt::format("-{:08x}", static_cast<uint32_t>(XXH3_64bits(name.data(), name.size())));
+  }
   return s;
 }
+
+namespace {
+// A name on one header line: control characters (a newline in a folder name) shown as \xNN.
+std::string header_safe(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) out += c < 32 || c == 127 ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c));
+  return out;
+}
+}  // namespace
 
 void write_sequence_result(const std::string& path, const SequenceRun& run) {
   std::ofstream f(path);
   if (!f) throw UsageError("cannot write the result file '" + path + "'; check that its folder exists and is writable");
   f << "# pvm sequence result: one line per frame, x,y,w,h,seconds or absent,seconds\n";
-  f << "# tracker: " << run.tracker << "\n";
-  f << "# sequence: " << run.sequence << "\n";
+  f << "# tracker: " << header_safe(run.tracker) << "\n";
+  f << "# sequence: " << header_safe(run.sequence) << "\n";
   f << "# size: " << run.width << "x" << run.height << "\n";
   f << "# first_frame: " << run.first_frame << "\n";
   for (const FrameResult& r : run.frames) {

@@ -54,6 +54,7 @@ SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protoco
   SequenceFrames frames(seq);
   bool primed = false;
   bool started = !otb;  // kOtb records nothing before the first GT box
+  int native_w = 0, native_h = 0;
   int i = 0;
   for (;; ++i) {
     cv::Mat native;
@@ -68,13 +69,28 @@ SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protoco
     } else {
       cv::resize(native, img, cv::Size(resolution, resolution), 0, 0, cv::INTER_LINEAR);
     }
+    // The native size: under the pvm protocol every frame is resized to one side, which would hide a
+    // frame of another size (its box would be scaled by that frame's own size).
+    if (i == 0) {
+      native_w = native.cols;
+      native_h = native.rows;
+    } else if (native.cols != native_w || native.rows != native_h) {
+      throw DataError(where(seq) + ": frame " + std::to_string(i) + " is " + std::to_string(native.cols) + "x" +
+                      std::to_string(native.rows) + " but earlier frames are " + std::to_string(native_w) + "x" +
+                      std::to_string(native_h) + "; all frames of a sequence must have one size");
+    }
+    if (seq.boxes[i]) {
+      const Box& b = *seq.boxes[i];
+      if (b.w > 0 && b.h > 0 && (b.x >= native.cols || b.y >= native.rows || b.x + b.w <= 0 || b.y + b.h <= 0))
+        throw DataError(where(seq) + ": the box of frame " + std::to_string(i) + " (x,y,w,h = " + std::to_string(b.x) +
+                        "," + std::to_string(b.y) + "," + std::to_string(b.w) + "," + std::to_string(b.h) +
+                        ") lies entirely outside the " + std::to_string(native.cols) + "x" +
+                        std::to_string(native.rows) +
+                        " image — fix the label, or mark the target absent (`pvm data check` lists every problem)");
+    }
     if (run.width == 0) {
       run.width = img.cols;
       run.height = img.rows;
-    } else if (img.cols != run.width || img.rows != run.height) {
-      throw DataError(where(seq) + ": frame " + std::to_string(i) + " is " + std::to_string(img.cols) + "x" +
-                      std::to_string(img.rows) + " but earlier frames are " + std::to_string(run.width) + "x" +
-                      std::to_string(run.height) + "; all frames of a sequence must have one size");
     }
     const MaybeBox gt = scaled_gt(seq.boxes[i], protocol, native.cols, native.rows, resolution);
 

@@ -42,7 +42,26 @@ class LabeledFeed : public Feed {
         ++sequences;
         SequenceFrames frames(seq);
         cv::Mat raw, conv, small;
+        int w0 = 0, h0 = 0;
         for (int i = 0; frames.next(raw); ++i) {
+          // As `pvm bench` and `pvm data check`: one frame size per sequence, and no box that lies
+          // entirely outside its frame (its teaching map would silently be empty).
+          if (i == 0) {
+            w0 = raw.cols;
+            h0 = raw.rows;
+          } else if (raw.cols != w0 || raw.rows != h0) {
+            throw DataError(fmt::format("{}: frame {} is {}x{} but earlier frames are {}x{}; all frames of a "
+                                        "sequence must have one size",
+                                        seq.path, i, raw.cols, raw.rows, w0, h0));
+          }
+          if (i < static_cast<int>(seq.boxes.size()) && seq.boxes[i]) {
+            const Box& b = *seq.boxes[i];
+            if (b.w > 0 && b.h > 0 && (b.x >= raw.cols || b.y >= raw.rows || b.x + b.w <= 0 || b.y + b.h <= 0))
+              throw DataError(fmt::format("{}: the box of frame {} (x,y,w,h = {},{},{},{}) lies entirely outside the "
+                                          "{}x{} image — fix the label, or mark the target absent (`pvm data check` "
+                                          "lists every problem)",
+                                          seq.path, i, b.x, b.y, b.w, b.h, raw.cols, raw.rows));
+          }
           if (spec.input_channels == 1 && raw.channels() == 3) {
             cv::cvtColor(raw, conv, cv::COLOR_BGR2GRAY);
           } else if (spec.input_channels == 3 && raw.channels() == 1) {

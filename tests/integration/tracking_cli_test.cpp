@@ -34,6 +34,11 @@ Result pvm_cmd(const std::string& args) {
 
 // A labeled sequence in pvm's own format: a green disc bouncing over a checkerboard, leaving the
 // frame now and then (absent frames).
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
 std::string make_labeled(const std::string& tag, int n, int seed) {
   std::string dir = temp_dir(tag) + "/seq";
   std::vector<cv::Mat> frames;
@@ -201,12 +206,18 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'Center' twice"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir + "/bad/summary.json"));
-  fs::create_directories(dir + "/blocked/results");
-  std::ofstream(dir + "/blocked/results/null") << "x";
-  r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked");
+  // An --out that is a file; and a file where an earlier run's folder was, which a run replaces (it
+  // writes into a staging folder and then replaces the earlier outputs).
+  std::ofstream(dir + "/blocked_file") << "x";
+  r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked_file");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("cannot create the output folder"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("internal error"), std::string::npos) << r.out;
+  fs::create_directories(dir + "/blocked/results");
+  std::ofstream(dir + "/blocked/results/null") << "x";
+  r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::is_directory(dir + "/blocked/results/null")) << r.out;
   // Unknown tracker and missing snapshot: clear errors before any work.
   r = pvm_cmd("bench --trackers csrt,nosuch --data " + test + " --out " + dir + "/c");
   EXPECT_NE(r.code, 0);
@@ -230,6 +241,91 @@ TEST(TrackingCli, BenchRefusesAnOutputFolderInsideItsData) {
   // Beside it is fine.
   Result r = pvm_cmd("bench --trackers center --data " + root + " --out " + root + "_results");
   EXPECT_EQ(r.code, 0) << r.out;
+}
+
+// A second run into the same --out replaces the first one's outputs whole; a run that fails leaves the
+// earlier report as it was, and nothing of its own.
+TEST(TrackingCli, BenchReplacesEarlierOutputsOnlyWhenItSucceeds) {
+  const std::string seq = make_labeled("bench_rerun", 8, 2);
+  const std::string out = temp_dir("bench_rerun_out") + "/b";
+  Result r = pvm_cmd("bench --trackers gt,null,center --data " + seq + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_TRUE(fs::exists(out + "/results/null"));
+  ASSERT_TRUE(fs::exists(out + "/presence_null.png"));
+  std::ofstream(out + "/my_notes.txt") << "mine";
+  r = pvm_cmd("bench --trackers gt --data " + seq + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(fs::exists(out + "/results/null"));
+  EXPECT_FALSE(fs::exists(out + "/presence_null.png"));
+  EXPECT_TRUE(fs::exists(out + "/results/gt"));
+  EXPECT_TRUE(fs::exists(out + "/my_notes.txt"));  // not pvm's: left alone
+  EXPECT_FALSE(fs::exists(out + "/.pvm-bench-partial"));
+  const std::string report = slurp(out + "/summary.csv");
+  // A failing run (a frame that does not decode, in a second sequence) keeps that report.
+  const std::string bad = temp_dir("bench_rerun_bad") + "/broken";
+  fs::create_directories(bad);
+  for (int i = 0; i < 3; ++i) cv::imwrite(bad + "/" + std::to_string(i) + ".png", cv::Mat(30, 40, CV_8UC3, cv::Scalar(9, 9, 9)));
+  std::ofstream(bad + "/2.png") << "not a png";
+  std::ofstream(bad + "/boxes.csv") << "1,1,5,5\n1,1,5,5\n1,1,5,5\n";
+  r = pvm_cmd("bench --trackers gt,center --data " + seq + " --data " + bad + " --out " + out);
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_EQ(slurp(out + "/summary.csv"), report);
+  EXPECT_FALSE(fs::exists(out + "/results/center"));
+  EXPECT_FALSE(fs::exists(out + "/.pvm-bench-partial"));
+  // And a failing run into a new folder leaves no folder.
+  r = pvm_cmd("bench --trackers gt --data " + bad + " --out " + out + "_new");
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_FALSE(fs::exists(out + "_new"));
+}
+
+// Two snapshots whose tracker names coincide would share their result folder.
+TEST(TrackingCli, BenchRefusesTrackersOfOneName) {
+  const std::string seq = make_labeled("bench_names", 4, 3);
+  const std::string dir = temp_dir("bench_names_snap");
+  ASSERT_EQ(pvm_cmd("train --model " + source_path("model_zoo/tiny.json") + " --data " + seq + "/frames --steps 5 --out " +
+                    dir + "/a/snap").code,
+            0);
+  fs::create_directories(dir + "/b/snap");
+  fs::copy_file(dir + "/a/snap/final.pvm", dir + "/b/snap/final.pvm");
+  Result r = pvm_cmd("bench --trackers pvm:" + dir + "/a/snap/final.pvm,pvm:" + dir + "/b/snap/final.pvm --data " + seq +
+                     " --out " + dir + "/out");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("are both named 'pvm:snap/final' in the report"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+// What `pvm data check` calls errors, bench and supervised training refuse too: frames of another size
+// (the pvm protocol's resizing once hid them) and boxes entirely outside the image.
+TEST(TrackingCli, BenchAndSupervisedTrainingRefuseMixedSizesAndBoxesOutside) {
+  const std::string root = temp_dir("bench_sizes");
+  const std::string sizes = root + "/sizes", outside = root + "/outside";
+  fs::create_directories(sizes);
+  fs::create_directories(outside);
+  for (int i = 0; i < 4; ++i) {
+    cv::imwrite(sizes + "/" + std::to_string(i) + ".png", cv::Mat(30, i == 2 ? 50 : 40, CV_8UC3, cv::Scalar(90, 90, 90)));
+    cv::imwrite(outside + "/" + std::to_string(i) + ".png", cv::Mat(30, 40, CV_8UC3, cv::Scalar(90, 90, 90)));
+  }
+  std::ofstream(sizes + "/boxes.csv") << "1,1,5,5\n1,1,5,5\n1,1,5,5\n1,1,5,5\n";
+  std::ofstream(outside + "/boxes.csv") << "1,1,5,5\n100,100,5,5\n1,1,5,5\n1,1,5,5\n";
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  for (const char* protocol : {"pvm", "otb"}) {
+    Result r = pvm_cmd(std::string("bench --protocol ") + protocol + " --trackers gt --data " + sizes + " --out " + root +
+                       "/o1");
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_NE(r.out.find("frame 2 is 50x30 but earlier frames are 40x30"), std::string::npos) << r.out;
+    r = pvm_cmd(std::string("bench --protocol ") + protocol + " --trackers gt --data " + outside + " --out " + root +
+                "/o2");
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_NE(r.out.find("the box of frame 1 (x,y,w,h = 100,100,5,5) lies entirely outside the 40x30 image"),
+              std::string::npos)
+        << r.out;
+  }
+  Result r = pvm_cmd("train --model " + tiny + " --supervised --data " + sizes + " --steps 5 --out " + root + "/t1");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("frame 2 is 50x30 but earlier frames are 40x30"), std::string::npos) << r.out;
+  r = pvm_cmd("train --model " + tiny + " --supervised --data " + outside + " --steps 5 --out " + root + "/t2");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("lies entirely outside the 40x30 image"), std::string::npos) << r.out;
 }
 
 TEST(TrackingCli, DataCheckReportsFileAndLine) {

@@ -137,6 +137,22 @@ TEST(WriteReport, NoTrainingPlotWithoutTwoSnapshots) {
   EXPECT_EQ(nlohmann::json::parse(slurp(fs::path(dir) / "summary.json"))["protocol"], "otb");
 }
 
+// Labels are shortened on a character boundary (a cut inside "é" once made the page invalid UTF-8), and
+// the page and definitions give the resolution the run used.
+TEST(WriteReport, LongUtf8NamesAndTheResolutionUsed) {
+  const std::string dir = test::temp_dir("report_utf8");
+  std::string name = "pvm:";
+  for (int i = 0; i < 30; ++i) name += "é";
+  write_report(dir, {report(name, 5, 0)}, Protocol::kPvm, 8);
+  const std::string html = slurp(fs::path(dir) / "report.html");
+  EXPECT_NO_THROW((void)nlohmann::json(html).dump()) << "report.html is not valid UTF-8";
+  EXPECT_NE(html.find("PVM_SPEC.md 6.1/6.2 at 8x8"), std::string::npos);
+  EXPECT_NE(html.find("resized to 8x8"), std::string::npos);
+  EXPECT_EQ(html.find("96x96"), std::string::npos);
+  EXPECT_NE(metric_definitions(Protocol::kPvm, 8).find("50 pixels at 8x8"), std::string::npos);
+  EXPECT_NE(metric_definitions(Protocol::kPvm).find("resized to 96x96"), std::string::npos);
+}
+
 TEST(WriteReport, EmptyReportStillWritesEveryFile) {
   const std::string dir = test::temp_dir("report_empty");
   write_report(dir, {}, Protocol::kPvm);

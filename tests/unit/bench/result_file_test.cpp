@@ -83,6 +83,36 @@ TEST(ResultFile, SanitizeFileName) {
   EXPECT_EQ(sanitize_file_name("GT_pert_0.40"), "GT_pert_0.40");
   EXPECT_EQ(sanitize_file_name(".."), "_..");
   EXPECT_EQ(sanitize_file_name(""), "_");
+  // UTF-8 is kept, so that names in other scripts stay apart (they once all became '_').
+  EXPECT_EQ(sanitize_file_name("日本"), "日本");
+  EXPECT_NE(sanitize_file_name("日本"), sanitize_file_name("中国"));
+  EXPECT_EQ(sanitize_file_name("café au lait"), "café_au_lait");
+  // Long names are cut at a character boundary and told apart by a hash of the whole name.
+  const std::string a(300, 'N'), b = std::string(299, 'N') + "M";
+  EXPECT_EQ(sanitize_file_name(a).size(), 109u);
+  EXPECT_EQ(sanitize_file_name(a).substr(0, 101), std::string(100, 'N') + "-");
+  EXPECT_NE(sanitize_file_name(a), sanitize_file_name(b));
+  const std::string e = sanitize_file_name("x" + std::string(150, '\xc3'));  // not UTF-8: still cut
+  EXPECT_LE(e.size(), 120u);
+  std::string accents;
+  for (int i = 0; i < 80; ++i) accents += "é";  // 2 bytes each after the x: byte 100 is inside one
+  EXPECT_EQ(sanitize_file_name("x" + accents).substr(0, 99), "x" + accents.substr(0, 98));
+}
+
+// A name with a newline (a folder may be called so) stays on its header line, and the file reads back.
+TEST(ResultFile, ControlCharactersInNamesAreEscaped) {
+  const std::string dir = test::temp_dir("result_ctl");
+  SequenceRun run;
+  run.tracker = "t";
+  run.sequence = "new\nline";
+  run.width = 10;
+  run.height = 10;
+  run.frames.push_back({Box{1, 2, 3, 4}, Box{1, 2, 3, 4}, 0.1});
+  write_sequence_result(dir + "/r.txt", run);
+  std::ifstream f(dir + "/r.txt");
+  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("# sequence: new\\x0aline\n"), std::string::npos) << text;
+  EXPECT_EQ(read_sequence_result(dir + "/r.txt", "t", "new\nline").frames.size(), 1u);
 }
 
 }  // namespace
