@@ -56,7 +56,7 @@ void check_resolution_and_settle(int resolution, int settle) {
     throw UsageError(fmt::format("--resolution {} is outside {}..{} — use 96 (the paper's)", resolution,
                                  kMinResolution, kMaxResolution));
   if (settle < 0)
-    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", settle));
+    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (0, or leaving it out, means the spec's)", settle));
 }
 
 std::unique_ptr<Tracker> build_tracker(const std::string& name, const BenchOptions& o) {
@@ -346,6 +346,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
     csv << "frame,x,y,w,h,score\n";
   }
   cv::VideoWriter vw;
+  cv::Size video_size;
   cv::Mat raw, img;
   int64_t i = 0, found = 0;
   bool finished = false;
@@ -389,9 +390,20 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
       cv::addWeighted(base, 0.65, heat_color, 0.35, 0.0, overlay);
       if (native) cv::rectangle(overlay, cv::Rect(native->x, native->y, native->w, native->h), {0, 255, 0}, 2);
       if (!vw.isOpened()) {
-        vw.open(video_file.path(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0, overlay.size());
-        if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out_video + " — check the path");
+        const bool avi = fs::path(o.out_video).extension() == ".avi";
+        vw.open(video_file.path(),
+                avi ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G') : cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 20.0,
+                overlay.size());
+        if (!vw.isOpened())
+          throw UsageError(fmt::format("cannot write the video {}: the encoder refused {}x{} frames at that path — "
+                                       "check that the folder is writable (frames under 2x2 pixels cannot be "
+                                       "encoded)",
+                                       o.out_video, overlay.cols, overlay.rows));
+        video_size = overlay.size();
       }
+      // One size for the whole video (a frame of another size would be dropped by the writer): the
+      // boxes file keeps every frame's own coordinates.
+      if (overlay.size() != video_size) cv::resize(overlay, overlay, video_size, 0, 0, cv::INTER_AREA);
       vw.write(overlay);
     }
   }
@@ -431,6 +443,23 @@ static void check_not_an_input(const std::string& out, const std::string& option
 static void check_track_options(const TrackOptions& o) {
   check_not_an_input(o.out_csv, "--out", {o.data, o.snapshot});
   check_not_an_input(o.out_video, "--video", {o.data, o.snapshot});
+  if (!o.out_video.empty()) {
+    const fs::path v(o.out_video);
+    std::error_code ec;
+    const bool special = fs::exists(v, ec) && !fs::is_regular_file(v, ec);  // /dev/stdout, a FIFO
+    if (!special && v.extension() != ".mp4" && v.extension() != ".avi")
+      throw UsageError("--video " + o.out_video + ": give a video file name ending in .mp4 (or .avi)");
+  }
+  // Their folders are made, as `pvm render` makes its own.
+  for (const auto& [opt, path] : {std::pair<const char*, std::string>{"--out", o.out_csv}, {"--video", o.out_video}}) {
+    const fs::path p(path);
+    if (path.empty() || !p.has_parent_path()) continue;
+    std::error_code ec;
+    fs::create_directories(p.parent_path(), ec);
+    if (ec || !fs::is_directory(p.parent_path()))
+      throw UsageError(std::string(opt) + " " + path + ": cannot create its folder " + p.parent_path().string() +
+                       (ec ? ": " + ec.message() : "") + " — choose another path");
+  }
   check_resolution_and_settle(o.resolution, o.settle);
   if (o.max_frames < 0)
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +

@@ -198,7 +198,7 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
   if (o.size < 16 || o.size > 1024)
     throw UsageError(fmt::format("--size {} is outside 16..1024 — use 96 (the paper's)", o.size));
   if (o.settle < 0)
-    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (or leave it out for the spec's)", o.settle));
+    throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (0, or leaving it out, means the spec's)", o.settle));
   if (o.videos < 0)
     throw UsageError(fmt::format("--videos {} is negative — give the number of trials to film", o.videos));
   if (!(o.time_limit > 0 && o.time_limit <= 3600))

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "test_support.h"
 
@@ -461,6 +462,38 @@ TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("is one of the inputs"), std::string::npos) << r.out;
   EXPECT_EQ(pvm("info " + dir + "/t/final.pvm").code, 0);
+}
+
+// track's video has every frame, resized to the first frame's size when a frame differs (the writer
+// dropped such frames, so the video no longer matched the boxes); missing output folders are made; a
+// --video without a video extension is refused before any work.
+TEST(Cli, TrackVideoKeepsEveryFrameAndMakesItsFolders) {
+  std::string frames = make_frames("track_sizes_frames", 6);
+  std::string dir = temp_dir("track_sizes");
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " +
+                dir + "/t")
+                .code,
+            0);
+  cv::imwrite(frames + "/f0003.png", cv::Mat(60, 80, CV_8UC3, cv::Scalar(10, 200, 30)));  // 80x60 among 64x48
+  Result r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/new/a/b.csv --video " +
+                 dir + "/new/v.avi");
+  ASSERT_EQ(r.code, 0) << r.out;
+  cv::VideoCapture cap(dir + "/new/v.avi");
+  int n = 0;
+  cv::Mat f;
+  while (cap.read(f)) {
+    EXPECT_EQ(f.size(), cv::Size(64, 48));
+    ++n;
+  }
+  EXPECT_EQ(n, 6);
+  std::ifstream csv(dir + "/new/a/b.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 6);
+  r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --video " + dir + "/v.txt");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("give a video file name ending in .mp4 (or .avi)"), std::string::npos) << r.out;
 }
 
 TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {
