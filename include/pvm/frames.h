@@ -30,6 +30,11 @@ class FrameSource {
 // absent camera).
 std::unique_ptr<FrameSource> open_frame_source(const std::string& path);
 
+// Image files in playing order, by their file names: by number when every name is a number (9.jpg
+// before 10.jpg) or every name is one common text followed by a number (frame_2.png before
+// frame_10.png); otherwise in name (byte) order. Every reader of image folders uses it.
+void sort_frame_files(std::vector<std::string>& files);
+
 // Interpolation used to bring frames to the model input (§3.4: training uses cubic).
 enum class Resize { kCubic, kLinear, kArea, kNearest };
 

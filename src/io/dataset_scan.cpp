@@ -14,6 +14,7 @@
 #include "io/dataset_internal.h"
 #include "pvm/json_limits.h"
 #include "pvm/errors.h"
+#include "pvm/frames.h"
 
 namespace fs = std::filesystem;
 
@@ -38,26 +39,9 @@ bool is_image_name(const fs::path& p) { return ext_in(p, std::begin(kImageExtens
 bool is_video_name(const fs::path& p) { return ext_in(p, std::begin(kVideoExtensions), std::end(kVideoExtensions)); }
 bool is_zip_name(const fs::path& p) { return lower_ext(p) == ".zip"; }
 
-bool all_digits(const std::string& s) {
-  return !s.empty() && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
-}
 
-// Frame names in playing order: by number when every stem is a number (0001.jpg, 10.jpg, 9.jpg),
-// otherwise by name.
-void sort_frame_names(std::vector<std::string>& names) {
-  bool numeric = std::all_of(names.begin(), names.end(),
-                             [](const std::string& n) { return all_digits(fs::path(n).stem().string()); });
-  if (numeric) {
-    std::stable_sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) {
-      std::string sa = fs::path(a).stem().string(), sb = fs::path(b).stem().string();
-      sa.erase(0, std::min(sa.find_first_not_of('0'), sa.size() - 1));
-      sb.erase(0, std::min(sb.find_first_not_of('0'), sb.size() - 1));
-      return sa.size() != sb.size() ? sa.size() < sb.size() : sa < sb;
-    });
-  } else {
-    std::sort(names.begin(), names.end());
-  }
-}
+// Frame names in playing order (frames.h).
+void sort_frame_names(std::vector<std::string>& names) { sort_frame_files(names); }
 
 std::vector<std::string> image_files(const fs::path& dir) {
   std::vector<std::string> out;

@@ -290,10 +290,7 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
           fmt::format("folder {} contains no images ({}) — point to a folder of frames, a video file or camera:N", path,
                       kImageExtensionList));
     }
-    // Sorted by file name (byte order): datasets number frames with zero padding.
-    std::sort(files.begin(), files.end(), [](const std::string& a, const std::string& b) {
-      return fs::path(a).filename().string() < fs::path(b).filename().string();
-    });
+    sort_frame_files(files);
     std::string desc = fmt::format("{} ({} images)", path, files.size());
     return std::make_unique<ImageListSource>(std::move(desc), std::move(files));
   }
@@ -524,6 +521,42 @@ FrameStream::FrameStream(std::vector<std::string> paths, int size, int channels,
                     "decodable video",
                     list));
   }
+}
+
+void sort_frame_files(std::vector<std::string>& files) {
+  // Each name as (text before its trailing digits, the digits); numeric order applies when the text is
+  // the same for every name and every name has digits.
+  struct Key {
+    std::string name, prefix, digits;
+  };
+  std::vector<Key> keys;
+  keys.reserve(files.size());
+  for (const std::string& f : files) {
+    Key k;
+    k.name = fs::path(f).filename().string();
+    const std::string stem = fs::path(f).stem().string();
+    size_t d = stem.size();
+    while (d > 0 && std::isdigit(static_cast<unsigned char>(stem[d - 1]))) --d;
+    k.prefix = stem.substr(0, d);
+    k.digits = stem.substr(d);
+    k.digits.erase(0, std::min(k.digits.find_first_not_of('0'), k.digits.size() - (k.digits.empty() ? 0 : 1)));
+    keys.push_back(std::move(k));
+  }
+  const bool numeric = !keys.empty() && std::all_of(keys.begin(), keys.end(), [&](const Key& k) {
+    return !k.digits.empty() && k.prefix == keys.front().prefix;
+  });
+  std::vector<size_t> order(files.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const Key &x = keys[a], &y = keys[b];
+    if (numeric && x.digits != y.digits)
+      return x.digits.size() != y.digits.size() ? x.digits.size() < y.digits.size() : x.digits < y.digits;
+    return x.name < y.name;
+  });
+  std::vector<std::string> sorted;
+  sorted.reserve(files.size());
+  for (size_t i : order) sorted.push_back(std::move(files[i]));
+  files = std::move(sorted);
 }
 
 FrameStream::~FrameStream() = default;

@@ -113,6 +113,31 @@ TEST(FrameSource, FolderIsSortedByNameAndIgnoresOtherFiles) {
   EXPECT_EQ(f.rows, 30);
 }
 
+// Numbered frames play in number order, padded or not, in training (FrameStream) as in every dataset
+// reader: frame_2 before frame_10 (name order had put frame_10 first, and a folder given to `pvm train`
+// was played in name order while `pvm bench` played it by number).
+TEST(FrameSource, NumberedFramesPlayInNumberOrderEverywhere) {
+  const std::string dir = pvm::test::temp_dir("folder_numbered");
+  for (int i = 0; i <= 11; ++i)
+    cv::imwrite(dir + "/frame_" + std::to_string(i) + ".png", cv::Mat(8, 8, CV_8UC3, cv::Scalar(10 * i, 10 * i, 10 * i)));
+  auto src = pvm::open_frame_source(dir);
+  cv::Mat f;
+  std::vector<double> means;
+  while (src->read(f)) means.push_back(mean_value(f));
+  ASSERT_EQ(means.size(), 12u);
+  for (int i = 0; i <= 11; ++i) EXPECT_DOUBLE_EQ(means[i], 10 * i) << i;
+  std::vector<std::string> names = {"b/x10.png", "a/x9.png", "x010.png", "x1.png"};
+  pvm::sort_frame_files(names);
+  EXPECT_EQ(names, (std::vector<std::string>{"x1.png", "a/x9.png", "x010.png", "b/x10.png"}));  // ties: by name
+  // Names that are not one text and a number: name order.
+  names = {"b.png", "a10.png", "a9.png", "c"};
+  pvm::sort_frame_files(names);
+  EXPECT_EQ(names, (std::vector<std::string>{"a10.png", "a9.png", "b.png", "c"}));
+  names = {"10.jpg", "9.jpg", "0001.jpg"};
+  pvm::sort_frame_files(names);
+  EXPECT_EQ(names, (std::vector<std::string>{"0001.jpg", "9.jpg", "10.jpg"}));
+}
+
 TEST(FrameSource, SingleImageIsOneFrame) {
   std::string dir = pvm::test::temp_dir("single_image");
   cv::imwrite(dir + "/one.png", patterned(20, 10, 90, 1));
