@@ -331,6 +331,8 @@ class Scanner {
     if (j.contains("name")) {
       if (!j["name"].is_string()) return fail(json_file, "\"name\" must be a string");
       d.seq.name = j["name"].get<std::string>();
+      if (d.seq.name.find_first_not_of(" \t") == std::string::npos)
+        return fail(json_file, "\"name\" is empty — give the sequence a name, or drop the key (the folder's is used)");
     }
     if (!int_key("frames", d.declared_frames) || !int_key("width", d.declared_width) ||
         !int_key("height", d.declared_height)) {

@@ -547,6 +547,10 @@ TEST(DatasetPvm, ReaderRejectsNewerVersionsAndFrameCountMismatch) {
   EXPECT_NE(msg.find("\"frames\": 3"), std::string::npos) << msg;
   write_file(dir / "sequence.json", R"({"format":"pvm-sequence","version":1,"frames":2,"note":"free metadata"})");
   EXPECT_EQ(pvm::load_sequences(dir.string()).at(0).name, "s");  // no "name": the folder's
+  write_file(dir / "sequence.json", R"({"format":"pvm-sequence","version":1,"name":" "})");
+  msg = error_of(dir.string());
+  EXPECT_NE(msg.find("\"name\" is empty"), std::string::npos) << msg;
+  write_file(dir / "sequence.json", R"({"format":"pvm-sequence","version":1,"frames":2})");
   // A gap in the frame numbers (000001 missing) would shift every later box.
   fs::rename(dir / "frames" / "000001.png", dir / "frames" / "000002.png");
   msg = error_of(dir.string());
