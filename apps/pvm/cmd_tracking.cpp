@@ -233,6 +233,12 @@ int cmd_bench(const BenchOptions& o) {
                          "that differ (e.g. copy one to another name)");
     }
   }
+  for (size_t k = 0; k < trackers.size(); ++k)
+    if (auto* p = dynamic_cast<PvmTracker*>(trackers[k].get()); p && p->readout_untrained())
+      std::fprintf(stderr,
+                   "pvm bench: warning: %s was never trained with --supervised — its readout is untrained, so it "
+                   "will find nothing (train it with `pvm train --supervised`, or prime it with --prime)\n",
+                   names[k].c_str());
   // Everything is written into a staging folder inside --out, which replaces the earlier outputs only
   // once the whole run has succeeded: a run never leaves stale or half-written results beside new ones.
   const fs::path out_final = o.out_dir;

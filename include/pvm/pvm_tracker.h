@@ -21,6 +21,11 @@ class PvmTracker : public Tracker {
   TrackResult track(const cv::Mat& frame) override;
 
   int64_t training_steps() const { return training_steps_; }
+  // True when the snapshot says its readouts were never taught (run.readout_trained false; snapshots
+  // written before December 2026 do not say, and count as taught).
+  bool readout_untrained() const {
+    return loaded_.run.is_object() && loaded_.run.contains("readout_trained") && !loaded_.run["readout_trained"].get<bool>();
+  }
   int settle_steps() const { return settle_; }
   // The combined heatmap of the last tracked frame (CV_8U, the frame's size) and the per-layer maps.
   const cv::Mat& last_heatmap() const { return heat_; }

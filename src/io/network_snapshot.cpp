@@ -285,6 +285,8 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   }
   if (run.contains("supervised") && !run["supervised"].is_boolean())
     throw bad("run.supervised is not true or false");
+  if (run.contains("readout_trained") && !run["readout_trained"].is_boolean())
+    throw bad("run.readout_trained is not true or false");
   if (run.contains("data_fingerprint") && !is_data_fingerprint(run["data_fingerprint"]))
     throw bad("run.data_fingerprint is not a data fingerprint");
   return out;

@@ -227,6 +227,9 @@ int run_train(const TrainOptions& opt) {
     r["repeat_next_frame"] = repeat_next;
     r["data_fingerprint"] = fingerprint;
     r["supervised"] = opt.supervised;
+    // Whether the readouts were ever taught (this run or one it continues): an untrained readout
+    // tracks nothing, which `pvm bench` warns about.
+    r["readout_trained"] = run.value("readout_trained", false) || opt.supervised;
     return r;
   };
   auto snapshot = [&](const std::string& name) {

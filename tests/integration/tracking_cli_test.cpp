@@ -292,6 +292,10 @@ TEST(TrackingCli, BenchRefusesTrackersOfOneName) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("are both named 'pvm:snap/final' in the report"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir + "/out"));
+  // A snapshot whose readout was never taught is benchmarked with a warning.
+  r = pvm_cmd("bench --trackers pvm:" + dir + "/a/snap/final.pvm --data " + seq + " --out " + dir + "/out");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("was never trained with --supervised"), std::string::npos) << r.out;
 }
 
 // What `pvm data check` calls errors, bench and supervised training refuse too: frames of another size

@@ -343,6 +343,7 @@ TEST(NetworkSnapshot, OutOfRangeMetadataIsRefused) {
       {"/run/frames_delivered", -3, "run.frames_delivered is not a frame count"},
       {"/run/repeat_next_frame", "x", "run.repeat_next_frame is not true or false"},
       {"/run/supervised", 1, "run.supervised is not true or false"},
+      {"/run/readout_trained", "yes", "run.readout_trained is not true or false"},
       {"/run/data_hex", nlohmann::json::array({"zz"}), "run.data_hex is not a list of hex-encoded paths"},
       {"/run/data_fingerprint", "x", "run.data_fingerprint is not a data fingerprint"},
       {"/run/data_fingerprint", {{"entries", nlohmann::json::array({{{"kind", "file"}, {"bytes", -4}}})},
