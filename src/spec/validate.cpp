@@ -69,6 +69,13 @@ void validate(const ModelSpec& s) {
   if (s.feed_context_in_complex_layer) {
     unsupported(s, "feed_context_in_complex_layer = 1 is not supported yet — set feed_context_in_complex_layer to 0");
   }
+  // (Network checks these too; here so that `pvm info`, `pvm train` and experiments agree.)
+  if (s.predict_two_steps && s.autoencoder)
+    unsupported(s, "predict_two_steps together with autoencoder is not supported — choose one");
+  if (s.readout_backprop && (s.predict_two_steps || s.unit_type == UnitType::kComplex))
+    unsupported(s,
+                "readout-error backprop (readout_backprop / backpropagate_readout_error) is only supported for simple "
+                "units predicting one step — set backpropagate_readout_error to 0 (the paper preset turns it on)");
 
   // --- geometry ---
   const auto& ls = s.layer_shapes;

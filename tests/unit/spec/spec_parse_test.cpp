@@ -55,10 +55,25 @@ TEST(SpecParse, IntegerForms) {
   EXPECT_EQ(parse(R"({"settle_steps": " 3 "})").settle_steps, 3);
 }
 
+// Combinations the network cannot run are refused by the spec itself, so that `pvm info` agrees with
+// `pvm train` (the paper preset back-propagates the readout error, which only simple one-step units do).
+TEST(SpecParse, CombinationsTheNetworkCannotRunAreRefused) {
+  for (const char* text : {R"({"unit_type": "complex"})", R"({"predict_two_steps": 1})",
+                           R"({"preset": "reference", "predict_two_steps": 1, "autoencoder": 1})"}) {
+    try {
+      (void)parse(text);
+      ADD_FAILURE() << text << " accepted";
+    } catch (const pvm::UnsupportedError& e) {
+      EXPECT_NE(std::string(e.what()).find("supported"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_NO_THROW((void)parse(R"({"unit_type": "complex", "backpropagate_readout_error": 0})"));
+}
+
 TEST(SpecParse, EnumsByName) {
   const ModelSpec s = parse(R"({"activation": "logistic", "readout_mode": "mlp", "schedule": "reference",
       "error_feature_sign": "actual_minus_predicted", "bbox_contour": "first", "unit_type": "complex",
-      "perturbed_gt": "reference"})");
+      "perturbed_gt": "reference", "backpropagate_readout_error": 0})");
   EXPECT_EQ(s.activation, Activation::kLogistic);
   EXPECT_EQ(s.readout_mode, ReadoutMode::kMlp);
   EXPECT_EQ(s.schedule, ScheduleForm::kReference);
