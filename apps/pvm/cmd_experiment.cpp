@@ -5,9 +5,10 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <cmath>
 #include <cstdint>
+#include <fstream>
+#include <iterator>
 #include <set>
 #include <sstream>
 
@@ -15,8 +16,11 @@
 #include <nlohmann/json.hpp>
 
 #include "cmd_tracking.h"
-#include "pvm/json_limits.h"
+#include "pvm/dataset.h"
 #include "pvm/errors.h"
+#include "pvm/frames.h"
+#include "pvm/json_limits.h"
+#include "pvm/network_snapshot.h"
 #include "pvm/spec.h"
 #include "pvm/tracker.h"
 #include "pvm/trainer.h"
@@ -109,13 +113,19 @@ Config load_config(const std::string& path, const std::set<std::string>& allowed
   Config c;
   c.path = path;
   c.base = fs::absolute(path).parent_path();
-  std::string duplicate;
+  std::string duplicate, top;
+  std::set<std::string> override_keys;
   try {
     c.j = nlohmann::json::parse(in, [&](int depth, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
       check_json_depth(depth, event);
-      if (event == nlohmann::json::parse_event_t::key && depth == 1 && parsed.is_string() && duplicate.empty() &&
-          !c.seen.insert(parsed.get<std::string>()).second)
-        duplicate = parsed.get<std::string>();
+      if (event == nlohmann::json::parse_event_t::key && depth == 1 && parsed.is_string()) {
+        top = parsed.get<std::string>();
+        if (duplicate.empty() && !c.seen.insert(top).second) duplicate = top;
+      }
+      // The model's own keys too: the last of two would silently win.
+      if (event == nlohmann::json::parse_event_t::key && depth == 2 && top == "model_overrides" &&
+          parsed.is_string() && duplicate.empty() && !override_keys.insert(parsed.get<std::string>()).second)
+        duplicate = "model_overrides." + parsed.get<std::string>();
       return true;
     });
   } catch (const nlohmann::json::exception& e) {
@@ -180,8 +190,9 @@ void check_config(const Config& c, const std::string& kind) {
   (void)c.get<bool>("reference_baselines", false);
   (void)c.get<std::string>("description", "");
   std::vector<std::string> tracker_names;
+  const std::string tracker_list = c.get<std::string>("trackers", kDefaultTrackers);
   try {
-    tracker_names = split_list(c.get<std::string>("trackers", kDefaultTrackers));
+    tracker_names = split_list(tracker_list);
   } catch (const UsageError& e) {
     c.fail("trackers", e.what());
   }
@@ -194,18 +205,42 @@ void check_config(const Config& c, const std::string& kind) {
       c.fail("trackers", e.what());
     }
   }
-  (void)c.paths("test");
+  // Each stage's data of the kind it needs, found now rather than after hours of training.
+  auto labeled = [&](const std::string& key) {
+    for (const std::string& p : c.paths(key)) {
+      try {
+        for (const Sequence& q : load_sequences(p))
+          if (!q.labeled)
+            c.fail(key, q.path + " has no labels — this stage needs labeled sequences (docs/datasets.md)");
+      } catch (const DataError& e) {
+        c.fail(key, e.what());
+      }
+    }
+  };
+  labeled("test");
   (void)c.steps("snapshots");
   if (kind == "exp1") {
-    (void)c.paths("train");
+    labeled("train");
     if (c.j.contains("supervised_rate")) Config::rate(c, "supervised_rate", c.j["supervised_rate"]);
   } else {
-    (void)c.paths("pretrain");
-    (void)c.paths("prime");
+    for (const std::string& p : c.paths("pretrain")) {
+      try {
+        (void)open_frame_source(p);
+      } catch (const DataError& e) {
+        c.fail("pretrain", std::string(e.what()) + " (pretraining reads videos, image folders or camera:N)");
+      }
+    }
+    labeled("prime");
     if (c.j.contains("prime_rates")) {
       const auto& v = c.j["prime_rates"];
       if (!v.is_array() || v.empty()) c.fail("prime_rates", "must list at least one rate");
-      for (const auto& r : v) Config::rate(c, "prime_rates", r);
+      std::vector<double> seen;
+      for (const auto& r : v) {
+        const double x = Config::rate(c, "prime_rates", r);
+        if (std::find(seen.begin(), seen.end(), x) != seen.end())
+          c.fail("prime_rates", fmt::format("lists {} twice — list each rate once", x));
+        seen.push_back(x);
+      }
     }
     c.integer("prime_steps", 100000, 1, int64_t{1} << 62);
   }
@@ -234,13 +269,71 @@ void check_exit(int code, const std::string& what) {
   if (code != 0) throw Error(what + " stopped with exit code " + std::to_string(code));
 }
 
-// Experiments are long: a stage whose final snapshot exists is reused, so a stopped experiment is
-// continued by running the same command again (delete the stage's folder to redo it).
-int run_stage(const TrainOptions& t, const std::string& what) {
-  const fs::path fin = fs::path(t.out_dir) / "final.pvm";
-  if (fs::exists(fin)) {
-    std::printf("   (reusing %s: %s exists)\n", what.c_str(), fin.c_str());
-    return 0;
+// What a stage was run with (its folder's stage.json): a stage is reused or continued only for the
+// same model, seed, data, snapshots, steps and rates.
+nlohmann::json stage_record(const TrainOptions& t, const nlohmann::json& model) {
+  return {{"model", model},         {"resume", t.resume_path},     {"seed", t.seed},
+          {"data", t.data},         {"snapshot_at", t.snapshot_at}, {"steps", t.steps},
+          {"supervised", t.supervised}, {"rate", t.supervised_rate_override}, {"prime", t.prime}};
+}
+
+int64_t snapshot_step(const std::string& path) {
+  return load_network(path, 1, NetworkOptions{.inference_only = true}).net->steps_done();
+}
+
+// Experiments are long: a stage whose final snapshot exists is reused, and one that was stopped part
+// way (its final.pvm short of the last step) is continued bit-exactly, so a stopped experiment goes on
+// by running the same command again. A stage folder from another configuration is refused (delete the
+// folder to redo it).
+int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::json& model = nullptr) {
+  const fs::path dir = t.out_dir;
+  const fs::path fin = dir / "final.pvm", rec = dir / "stage.json";
+  const nlohmann::json record = stage_record(t, model);
+  std::error_code ec;
+  const int64_t target = (t.resume_path.empty() ? 0 : snapshot_step(t.resume_path)) + t.steps;
+  if (fs::exists(fin, ec)) {
+    if (fs::exists(rec, ec)) {
+      nlohmann::json old;
+      try {
+        std::ifstream in(rec);
+        old = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
+      } catch (const nlohmann::json::exception&) {
+        old = nullptr;
+      }
+      if (old != record) {
+        std::string key = "the record is unreadable";
+        if (old.is_object())
+          for (auto& [k, v] : record.items())
+            if (!old.contains(k) || old[k] != v) {
+              key = "'" + k + "' differs";
+              break;
+            }
+        throw UsageError(fmt::format("{} in {} was run with another configuration ({}) — delete {} to run it again, "
+                                     "or give the experiment another \"out\"",
+                                     what, dir.string(), key, dir.string()));
+      }
+    }
+    const int64_t done = snapshot_step(fin.string());
+    if (done == target) {
+      std::printf("   (reusing %s: %s is at step %lld)\n", what.c_str(), fin.c_str(), static_cast<long long>(done));
+      return 0;
+    }
+    if (done > target)
+      throw UsageError(fmt::format("{} in {} is at step {}, past this experiment's {} — delete {} to run it again",
+                                   what, dir.string(), done, target, dir.string()));
+    std::printf("   (continuing %s from step %lld of %lld: %s was written when it stopped)\n", what.c_str(),
+                static_cast<long long>(done), static_cast<long long>(target), fin.c_str());
+    TrainOptions r = t;
+    r.model_path.clear();
+    r.resume_path = fin.string();
+    r.steps = target - done;
+    return run_train(r);
+  }
+  fs::create_directories(dir, ec);
+  {
+    std::ofstream out(rec);
+    out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    if (!out) throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
   }
   return run_train(t);
 }
@@ -293,7 +386,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
     t.supervised = true;
     t.supervised_rate_override = c.get<double>("supervised_rate", -1.0);
     t.out_dir = (out / "train").string();
-    check_exit(run_stage(t, "training"), "training");
+    check_exit(run_stage(t, "training", model_spec), "training");
     BenchOptions b = bench_options(c, out / "bench");
     b.trackers = baselines;
     for (int64_t s : snaps) b.trackers += ",pvm:" + snapshot_name(s, last, out / "train");
@@ -308,7 +401,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
   t.data = c.paths("pretrain");
   t.steps = last;
   t.out_dir = (out / "pretrain").string();
-  check_exit(run_stage(t, "pretraining"), "pretraining");
+  check_exit(run_stage(t, "pretraining", model_spec), "pretraining");
   std::vector<double> rates = c.get<std::vector<double>>("prime_rates", {0.001, 0.0005, 0.0002});
   if (rates.empty()) c.fail("prime_rates", "must list at least one rate");
   const int64_t prime_steps = c.get<int64_t>("prime_steps", 100000);

@@ -354,6 +354,12 @@ TEST(TrackingCli, DataCheckReportsFileAndLine) {
 
 namespace {
 
+std::string state_hash_of(const std::string& snap) {
+  Result r = pvm_cmd("info --json " + snap);
+  EXPECT_EQ(r.code, 0) << r.out;
+  return nlohmann::json::parse(r.out).value("state_hash", "");
+}
+
 TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   std::string train = make_labeled("exp_train", 60, 0);
   std::string test = make_labeled("exp_test", 40, 1);
@@ -377,6 +383,22 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
+  // A stage stopped part way (its final.pvm at step 100, as SIGINT leaves it) is continued, bit-exactly;
+  // it was once reused as if finished.
+  const std::string finished = state_hash_of(dir + "/e1/train/final.pvm");
+  fs::copy_file(dir + "/e1/train/snapshot_0000000100.pvm", dir + "/e1/train/final.pvm",
+                fs::copy_options::overwrite_existing);
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("continuing training from step 100 of 200"), std::string::npos) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
+  // A stage from another configuration is refused, not reused.
+  nlohmann::json c1b = c1;
+  c1b["snapshots"] = {100, 300};
+  std::ofstream(dir + "/exp1b.json") << c1b.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1b.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("was run with another configuration ('snapshot_at' differs)"), std::string::npos) << r.out;
 
   nlohmann::json c2 = {{"model", source_path("model_zoo/tiny.json")},
                        {"snapshots", {100, 150}},
@@ -431,6 +453,9 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
       {{{"seed", -1}}, "key 'seed'", 2},
       {{{"trackers", "null,pvm:x.pvm"}}, "list only the baselines", 2},
       {{{"trackers", "null,,center"}}, "key 'trackers': 'null,,center' has an empty entry", 2},
+      {{{"test", {seq + "/frames"}}}, "key 'test': " , 2},
+      {{{"train", {seq + "/frames"}}}, "has no labels — this stage needs labeled sequences", 2},
+      {{{"model_overrides", {{"unit_type", "complex"}}}}, "only supported for simple units", 1},
   };
   for (const Case& k : cases) {
     nlohmann::json c = good;
@@ -444,10 +469,11 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
   }
   nlohmann::json c2 = good;
   c2.erase("train");
-  c2["pretrain"] = {seq};
+  c2["pretrain"] = {seq + "/frames"};
   c2["prime"] = {seq};
   for (const auto& [key, v] : std::vector<std::pair<std::string, nlohmann::json>>{
-           {"prime_rates", {-1}}, {"prime_rates", {0.1, "x"}}, {"prime_steps", 0}, {"prime_steps", 9223372036854775807LL}}) {
+           {"prime_rates", {-1}}, {"prime_rates", {0.1, "x"}}, {"prime_rates", {0.001, 0.001}}, {"prime_steps", 0},
+           {"prime_steps", 9223372036854775807LL}, {"prime", {seq + "/frames"}}, {"pretrain", {seq}}}) {
     nlohmann::json c = c2;
     c[key] = v;
     std::ofstream(dir + "/c.json") << c.dump();
@@ -460,6 +486,18 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
   Result r = pvm_cmd("experiment exp1 --config " + dir + "/dup.json");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("key 'snapshots' appears more than once"), std::string::npos) << r.out;
+  std::ofstream(dir + "/dup2.json") << R"({"model_overrides": {"tau": 0.5, "tau": 0.9}})";
+  r = pvm_cmd("experiment exp1 --config " + dir + "/dup2.json");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("key 'model_overrides.tau' appears more than once"), std::string::npos) << r.out;
+  // A wrong type is said once.
+  nlohmann::json wt = good;
+  wt["trackers"] = {"null"};
+  std::ofstream(dir + "/wt.json") << wt.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/wt.json");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_EQ(r.out.find("key 'trackers': " + dir + "/wt.json"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("key 'trackers': has the wrong type"), std::string::npos) << r.out;
   r = pvm_cmd("experiment exp1 --config " + dir);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("is not a file"), std::string::npos) << r.out;
