@@ -130,10 +130,10 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                    std::printf("%-40s %8s %9s %7s %17s %10s\n", "tracker", "steps", "reached", "rate",
                                "95% CI (Wilson)", "mean time");
                    for (const auto& r : res) {
-                     std::printf("%-40s %8s %4d/%-4d %6.1f%% %7.1f%%..%5.1f%% %9.2fs\n", r.tracker.c_str(),
+                     std::printf("%-40s %8s %4d/%-4d %6.1f%% %7.1f%%..%5.1f%% %10s\n", r.tracker.c_str(),
                                  r.training_steps >= 0 ? std::to_string(r.training_steps).c_str() : "-", r.successes,
                                  static_cast<int>(r.trials.size()), 100 * r.ci.rate, 100 * r.ci.lo, 100 * r.ci.hi,
-                                 r.mean_time);
+                                 r.successes > 0 ? fmt::format("{:.2f}s", r.mean_time).c_str() : "–");
                    }
                    std::printf("summary: %s/summary.json, %s/summary.csv, %s/trials.csv\n", o.out.c_str(),
                                o.out.c_str(), o.out.c_str());

@@ -210,6 +210,13 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
       if (o.trackers[a] == o.trackers[b])
         throw UsageError("--tracker lists '" + o.trackers[a] + "' twice — its videos and rows would overwrite each "
                          "other; list it once");
+  // Video files are named after the trackers: two names that give one file name would overwrite each other.
+  for (size_t a = 0; a < o.trackers.size(); ++a)
+    for (size_t b = 0; b < a; ++b)
+      if (sanitize_file_name(o.trackers[a]) == sanitize_file_name(o.trackers[b]))
+        throw UsageError("--tracker '" + o.trackers[b] + "' and '" + o.trackers[a] + "' give one video file name ('" +
+                         sanitize_file_name(o.trackers[a]) +
+                         "_trial000.mp4') — their videos would overwrite each other; rename one snapshot");
   for (const auto& n : o.trackers) trackers.push_back(build(n, o));
   std::error_code ec;
   // Another command's results use the same file names (bench: summary.json, summary.csv).
@@ -217,8 +224,26 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--out {} holds the results of `pvm bench` (report.html, results/), whose summary "
                                  "files this would overwrite — choose another --out",
                                  o.out));
-  fs::create_directories(fs::path(o.out) / "videos", ec);
+  // Written into a staging folder inside --out that replaces the earlier outputs only once every trial
+  // has run: an interrupted or failed run leaves the folder as it was (no stale or truncated videos).
+  const fs::path final_out = fs::path(o.out);
+  const bool out_existed = fs::exists(final_out, ec);
+  const fs::path stage = final_out / ".pvm-approach-partial";
+  fs::remove_all(stage, ec);
+  fs::create_directories(stage / "videos", ec);
   if (ec) throw UsageError(fmt::format("--out {}: cannot create it: {} — choose another --out", o.out, ec.message()));
+  struct StageGuard {
+    fs::path dir, out;
+    bool remove_out = false, done = false;
+    ~StageGuard() {
+      std::error_code e;
+      if (done) return;
+      fs::remove_all(dir, e);
+      if (remove_out && fs::is_empty(out, e)) fs::remove(out, e);
+    }
+  } guard{stage, final_out, !out_existed};
+  ApproachOptions so = o;
+  so.out = stage.string();
 
   GlContext gl;
   std::vector<TrackerApproach> all;
@@ -231,7 +256,7 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     for (int t = 0; t < o.trials; ++t) {
       std::string video;
       if (t < o.videos)
-        video = (fs::path(o.out) / "videos" / fmt::format("{}_trial{:03d}.mp4", sanitize_file_name(ta.tracker), t))
+        video = (fs::path(so.out) / "videos" / fmt::format("{}_trial{:03d}.mp4", sanitize_file_name(ta.tracker), t))
                     .string();
       ta.trials.push_back(run_approach_trial(*trackers[k], o, t, video));
       ta.successes += ta.trials.back().success;
@@ -275,8 +300,13 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
   for (const auto& ta : all) {
     nlohmann::json tj = {{"tracker", ta.tracker},           {"training_steps", ta.training_steps},
                          {"successes", ta.successes},       {"success_rate", ta.ci.rate},
-                         {"ci95", {ta.ci.lo, ta.ci.hi}},    {"mean_time_s", ta.mean_time},
-                         {"median_time_s", ta.median_time}, {"trials", nlohmann::json::array()}};
+                         {"ci95", {ta.ci.lo, ta.ci.hi}},    {"mean_time_s", nullptr},
+                         {"median_time_s", nullptr},        {"trials", nlohmann::json::array()}};
+    // Times of the successful trials: none without a success (0 would read as a time).
+    if (ta.successes > 0) {
+      tj["mean_time_s"] = ta.mean_time;
+      tj["median_time_s"] = ta.median_time;
+    }
     for (const auto& r : ta.trials) {
       tj["trials"].push_back({{"trial", r.trial},
                               {"success", r.success},
@@ -290,8 +320,10 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                           r.distance, r.angle_deg, r.frames, r.frames_with_box, r.frames_with_gt);
     }
     j["trackers"].push_back(tj);
-    csv += fmt::format("{},{},{},{},{:.4f},{:.4f},{:.4f},{:.3f},{:.3f}\n", ta.tracker, ta.training_steps, o.trials,
-                       ta.successes, ta.ci.rate, ta.ci.lo, ta.ci.hi, ta.mean_time, ta.median_time);
+    csv += fmt::format("{},{},{},{},{:.4f},{:.4f},{:.4f},{},{}\n", ta.tracker, ta.training_steps, o.trials,
+                       ta.successes, ta.ci.rate, ta.ci.lo, ta.ci.hi,
+                       ta.successes > 0 ? fmt::format("{:.3f}", ta.mean_time) : "",
+                       ta.successes > 0 ? fmt::format("{:.3f}", ta.median_time) : "");
   }
   // Success against training steps (the paper's figure), for the PVM snapshots.
   std::vector<const TrackerApproach*> pvms;
@@ -304,9 +336,18 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                                               {"tracker", p->tracker},
                                               {"success_rate", p->ci.rate},
                                               {"ci95", {p->ci.lo, p->ci.hi}}});
-  write_text(fs::path(o.out) / "summary.json", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-  write_text(fs::path(o.out) / "summary.csv", csv);
-  write_text(fs::path(o.out) / "trials.csv", tcsv);
+  write_text(fs::path(so.out) / "summary.json", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  write_text(fs::path(so.out) / "summary.csv", csv);
+  write_text(fs::path(so.out) / "trials.csv", tcsv);
+  // Publish: the earlier run's outputs out, this run's in.
+  for (const char* name : {"summary.json", "summary.csv", "trials.csv", "videos"}) {
+    fs::remove_all(final_out / name, ec);
+    if (ec) throw UsageError(fmt::format("--out {}: cannot replace {} of an earlier run: {}", o.out, name, ec.message()));
+    fs::rename(stage / name, final_out / name, ec);
+    if (ec) throw UsageError(fmt::format("--out {}: cannot move {} into place: {}", o.out, name, ec.message()));
+  }
+  fs::remove_all(stage, ec);
+  guard.done = true;
   return all;
 }
 

@@ -1,5 +1,6 @@
 // `pvm synth`: labeled synthetic sequences from the virtual world, in pvm's own sequence format, with a
-// manifest of what each sequence contains. Written into "<out>.tmp" and renamed: never a partial output.
+// manifest of what each sequence contains. Written into a hidden ".<out>.pvm-synth-partial" beside it and
+// renamed: never a partial output.
 #include <fmt/format.h>
 
 #include <chrono>
@@ -78,7 +79,9 @@ nlohmann::json stretches(const std::vector<bool>& flag) {
 
 nlohmann::json run_synth(const SynthOptions& o) {
   validate(o);
-  const fs::path out = fs::path(o.out);
+  // "runs/x/" is the folder runs/x (its staging folder must sit beside it, not inside).
+  fs::path out = fs::path(o.out).lexically_normal();
+  if (!out.has_filename() && out.has_parent_path()) out = out.parent_path();
   std::error_code ec;
   if (fs::exists(out, ec) && !is_synth_output(out)) {
     throw UsageError(
@@ -93,7 +96,12 @@ nlohmann::json run_synth(const SynthOptions& o) {
           fmt::format("--out {}: cannot create its parent folder: {} — choose another --out", o.out, ec.message()));
     }
   }
-  const fs::path tmp = fs::path(o.out + ".tmp");
+  // A hidden staging folder beside it, named so that it cannot be a user's own folder; one left by
+  // an earlier run that was killed is removed.
+  std::string hidden = out.filename().string();
+  hidden.insert(0, 1, '.');
+  hidden += ".pvm-synth-partial";
+  const fs::path tmp = out.parent_path() / hidden;
   fs::remove_all(tmp, ec);
   fs::create_directories(tmp, ec);
   if (ec)
@@ -216,10 +224,8 @@ nlohmann::json run_synth(const SynthOptions& o) {
     if (fs::exists(out)) fs::remove_all(out, rec);
     if (!rec) fs::rename(tmp, out, rec);
     if (rec) {
-      throw DataError(
-          fmt::format("--out {}: cannot move the finished output from {} into place: {} — check the "
-                      "permissions of its folder",
-                      o.out, tmp.string(), rec.message()));
+      throw DataError(fmt::format("--out {}: cannot move the finished output from {} into place: {}", o.out,
+                                  tmp.string(), rec.message()));
     }
   } catch (...) {
     std::error_code ec2;

@@ -93,7 +93,7 @@ TEST(SimCli, SynthWritesLabeledSequencesThatLoadAndAreDeterministic) {
     EXPECT_EQ(ms["absent"].get<int>(), 15 - present);
     EXPECT_TRUE(fs::exists(fs::path(a) / ms["dir"].get<std::string>() / "truth.csv"));
   }
-  EXPECT_FALSE(fs::exists(a + ".tmp"));
+  EXPECT_FALSE(fs::exists(dir + "/.a.pvm-synth-partial"));
   // Same seed: the same bytes; another seed: other frames.
   ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 3 --out " + b + " --no-progress").code, 0);
   ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 4 --out " + c + " --no-progress").code, 0);
@@ -123,6 +123,7 @@ TEST(SimCli, SynthOutputFeedsBenchAndSupervisedTraining) {
 TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
   const std::string dir = temp_dir("synth_bad");
   const std::string out = dir + "/never";
+  const std::string staging = dir + "/.never.pvm-synth-partial";
   struct Case {
     std::string args, needle;
   };
@@ -141,7 +142,7 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
     EXPECT_NE(r.out.find("pvm: "), std::string::npos) << r.out;
     EXPECT_FALSE(fs::exists(out)) << c.args;
-    EXPECT_FALSE(fs::exists(out + ".tmp")) << c.args;
+    EXPECT_FALSE(fs::exists(staging)) << c.args;
   }
   // An existing folder that is not a synth output is never touched.
   fs::create_directories(dir + "/mine");
@@ -150,6 +151,15 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("not a `pvm synth` output"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir + "/mine/keep.txt"));
+  // A user's own DIR.tmp beside the output is not touched (it was removed as the staging folder), and a
+  // trailing slash names the same folder (its staging folder was once made inside it and lost).
+  fs::create_directories(dir + "/b.tmp");
+  std::ofstream(dir + "/b.tmp/precious.txt") << "x";
+  r = pvm_cmd("synth --scenes 1 --frames 2 --size 16 --out " + dir + "/b/ --no-progress");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/b.tmp/precious.txt"));
+  EXPECT_TRUE(fs::exists(dir + "/b/manifest.json"));
+  EXPECT_FALSE(fs::exists(dir + "/.b.pvm-synth-partial"));
 }
 
 // OSMesa is opened at the first GL context, not linked (docs/performance.md, memory): a library that
@@ -164,7 +174,7 @@ TEST(SimCli, UnloadableOsMesaIsAClearErrorAndNonRenderingCommandsNeverLoadIt) {
   EXPECT_NE(r.out.find("libOSMesa-missing.so"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("Segmentation"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(out));
-  EXPECT_FALSE(fs::exists(out + ".tmp"));
+  EXPECT_FALSE(fs::exists(dir + "/.never.pvm-synth-partial"));
   // A command that needs no rendering runs with the variable set to a missing library...
   r = pvm_cmd_env("PVM_OSMESA_LIBRARY=" + dir + "/libOSMesa-missing.so",
                   "info " + source_path("model_zoo/tiny.json"));
@@ -192,6 +202,17 @@ TEST(SimCli, ApproachWithGroundTruthWritesSummaryAndVideo) {
   EXPECT_TRUE(fs::exists(fs::path(out) / "summary.csv"));
   EXPECT_GT(fs::file_size(fs::path(out) / "videos/gt_trial000.mp4"), 1000u);
   EXPECT_FALSE(fs::exists(fs::path(out) / "videos/gt_trial001.mp4"));
+  // A second run into the folder replaces the first one's outputs whole (its videos once stayed).
+  r = pvm_cmd("approach --tracker center --trials 1 --size 48 --seed 2 --out " + out + " --no-progress");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(fs::exists(fs::path(out) / "videos/gt_trial000.mp4"));
+  EXPECT_FALSE(fs::exists(fs::path(out) / ".pvm-approach-partial"));
+  const nlohmann::json s2 = read_json(fs::path(out) / "summary.json");
+  ASSERT_EQ(s2["trackers"].size(), 1u);
+  EXPECT_EQ(s2["trackers"][0]["tracker"], "center");
+  if (s2["trackers"][0]["successes"].get<int>() == 0) {
+    EXPECT_TRUE(s2["trackers"][0]["mean_time_s"].is_null());
+  }
 }
 
 TEST(SimCli, ApproachRefusesBadArguments) {
@@ -208,6 +229,9 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker pvm:r/x_y/final.pvm,pvm:r/x/y/final.pvm --trials 1 --out " + out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("give one video file name"), std::string::npos) << r.out;
   r = pvm_cmd("approach --tracker gt --trials 1 --settle -2 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--settle -2"), std::string::npos) << r.out;
