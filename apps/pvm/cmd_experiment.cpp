@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <fstream>
 #include <iterator>
@@ -265,8 +266,15 @@ BenchOptions bench_options(const Config& c, const fs::path& out) {
   return b;
 }
 
-void check_exit(int code, const std::string& what) {
-  if (code != 0) throw Error(what + " stopped with exit code " + std::to_string(code));
+// A stage that did not finish: stopped by SIGINT/SIGTERM (130/143: the experiment exits with the same
+// code and goes on when run again), or failed.
+int stage_stopped(int code, const std::string& what) {
+  if (code == 128 + SIGINT || code == 128 + SIGTERM) {
+    std::fprintf(stderr, "pvm experiment: %s stopped by a signal — run the same command again to continue it\n",
+                 what.c_str());
+    return code;
+  }
+  throw Error(what + " stopped with exit code " + std::to_string(code));
 }
 
 // What a stage was run with (its folder's stage.json): a stage is reused or continued only for the
@@ -386,7 +394,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
     t.supervised = true;
     t.supervised_rate_override = c.get<double>("supervised_rate", -1.0);
     t.out_dir = (out / "train").string();
-    check_exit(run_stage(t, "training", model_spec), "training");
+    if (const int rc = run_stage(t, "training", model_spec); rc != 0) return stage_stopped(rc, "training");
     BenchOptions b = bench_options(c, out / "bench");
     b.trackers = baselines;
     for (int64_t s : snaps) b.trackers += ",pvm:" + snapshot_name(s, last, out / "train");
@@ -401,7 +409,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
   t.data = c.paths("pretrain");
   t.steps = last;
   t.out_dir = (out / "pretrain").string();
-  check_exit(run_stage(t, "pretraining", model_spec), "pretraining");
+  if (const int rc = run_stage(t, "pretraining", model_spec); rc != 0) return stage_stopped(rc, "pretraining");
   std::vector<double> rates = c.get<std::vector<double>>("prime_rates", {0.001, 0.0005, 0.0002});
   if (rates.empty()) c.fail("prime_rates", "must list at least one rate");
   const int64_t prime_steps = c.get<int64_t>("prime_steps", 100000);
@@ -426,7 +434,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
       p.out_dir = (out / fmt::format("prime_rate_{}_from_{:010d}", r, s)).string();
       std::printf("\n== priming the readout of the step-%lld snapshot at rate %g for %lld steps\n",
                   static_cast<long long>(s), r, static_cast<long long>(prime_steps));
-      check_exit(run_stage(p, "priming"), "priming");
+      if (const int rc = run_stage(p, "priming"); rc != 0) return stage_stopped(rc, "priming");
       if (!b.trackers.empty()) b.trackers += ",";
       b.trackers += "pvm:";
       b.trackers += p.out_dir;

@@ -138,6 +138,14 @@ int run_train(const TrainOptions& opt) {
     net = std::make_unique<Network>(spec, opt.seed, opt.threads);
   }
   if (data.empty()) throw UsageError("no --data given: name at least one video, image folder or camera:N");
+  if (opt.supervised) {
+    bool any = false;
+    for (const auto& L : net->topology().layers) any = any || L.readout_side > 0;
+    if (!any)
+      throw UsageError(net->spec().source +
+                       ": --supervised teaches the readouts, and this model has none (enable_readout is 0 on every "
+                       "layer) — enable a readout in the spec, or train without --supervised");
+  }
   std::error_code exists_ec;
   const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);

@@ -116,6 +116,13 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   r = pvm_cmd("train --model " + tiny + " --supervised --data " + seq + "/frames --steps 5 --out " + dir + "/y");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("no labels"), std::string::npos) << r.out;
+  // A model without readouts has nothing to teach.
+  std::ofstream(dir + "/noread.json") << R"({"layer_shapes": [2, 1], "input_block_size": 4, "hidden_block_size": 3,
+      "readout_block_size": [2, 2], "enable_readout": [0, 0]})";
+  r = pvm_cmd("train --model " + dir + "/noread.json --supervised --data " + seq + " --steps 5 --out " + dir + "/nr");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("this model has none (enable_readout is 0 on every layer)"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/nr"));
   // A rate of 0 is honoured (it once fell back to the spec's); negative and NaN rates are refused.
   r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --supervised --supervised-rate 0 --data " + seq +
               " --steps 5 --out " + dir + "/zero");
