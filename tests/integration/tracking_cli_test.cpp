@@ -1,6 +1,12 @@
 // End-to-end tests of the tracking side of `pvm`: supervised training (Experiment 1), readout-only
 // priming (Experiment 2), `pvm bench` with its report, `pvm track`, `pvm data check`.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <thread>
 
 #include <filesystem>
 #include <fstream>
@@ -427,6 +433,34 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   r = pvm_cmd("experiment exp1 --config " + dir + "/bad.json");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("unknown key 'snapshot'"), std::string::npos) << r.out;
+}
+
+// An experiment stopped by SIGINT exits 130 like `pvm train`, with its training stage's final.pvm part
+// way (which the next run continues: ExperimentsOneAndTwoEndToEnd).
+TEST(TrackingCli, ExperimentStoppedBySigintExits130) {
+  const std::string seq = make_labeled("exp_sig_seq", 10, 0);
+  const std::string dir = temp_dir("exp_sig");
+  const nlohmann::json c = {{"model", source_path("model_zoo/tiny.json")}, {"snapshots", {100000000}},
+                            {"train", {seq}}, {"test", {seq}}, {"trackers", "null"}, {"threads", 1}};
+  std::ofstream(dir + "/c.json") << c.dump();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string log = dir + "/log.txt";
+    if (!std::freopen(log.c_str(), "w", stdout) || !std::freopen(log.c_str(), "a", stderr)) ::_exit(126);
+    ::execl(PVM_EXE, PVM_EXE, "experiment", "exp1", "--config", (dir + "/c.json").c_str(), "--out",
+            (dir + "/out").c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  for (int i = 0; i < 1200 && !fs::exists(dir + "/out/train/train_log.csv"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130) << slurp(dir + "/log.txt");
+  EXPECT_NE(slurp(dir + "/log.txt").find("run the same command again to continue it"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir + "/out/train/final.pvm"));
 }
 
 // Every key is checked before the training stage (which takes hours on the shipped configs), and
