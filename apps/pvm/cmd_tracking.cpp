@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <mutex>
 #include <set>
@@ -20,6 +21,7 @@
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
 #include "pvm/frames.h"
+#include "pvm/json_limits.h"
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 #include "pvm/serve.h"
@@ -124,20 +126,41 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
 
 namespace {
 
+constexpr const char* kBenchOwned[] = {"results",      "videos",           "report.html", "summary.csv",
+                                       "summary.json", "per_sequence.csv", "success.png", "precision.png",
+                                       "accuracy.png", "training.png"};
+
+// The entries of `out` that a bench run writes (and so replaces).
+std::vector<fs::path> bench_owned(const fs::path& out) {
+  std::error_code ec;
+  std::vector<fs::path> found;
+  for (const auto& e : fs::directory_iterator(out, ec)) {
+    const std::string n = e.path().filename().string();
+    if (std::find(std::begin(kBenchOwned), std::end(kBenchOwned), n) != std::end(kBenchOwned) ||
+        (n.rfind("presence_", 0) == 0 && e.path().extension() == ".png"))
+      found.push_back(e.path());
+  }
+  return found;
+}
+
+// Whether `out` holds an earlier bench run (its summary.json with the metric definitions): only then
+// are its results/ and videos/ folders pvm's to replace.
+bool is_bench_output(const fs::path& out) {
+  std::ifstream f(out / "summary.json");
+  if (!f) return false;
+  try {
+    const nlohmann::json j = parse_json(std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>()));
+    return j.is_object() && j.contains("metric_definitions") && j.contains("protocol");
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+}
+
 // Moves a finished bench run from `stage` into `out`, first removing what an earlier run wrote there
 // (the files and folders `pvm bench` writes; anything else in the folder is left alone).
 void publish_bench_outputs(const fs::path& stage, const fs::path& out) {
-  static const char* const kOwned[] = {"results",     "videos",        "report.html",   "summary.csv",
-                                       "summary.json", "per_sequence.csv", "success.png", "precision.png",
-                                       "accuracy.png", "training.png"};
   std::error_code ec;
-  std::vector<fs::path> old;
-  for (const auto& e : fs::directory_iterator(out, ec)) {
-    const std::string n = e.path().filename().string();
-    const bool owned = std::find(std::begin(kOwned), std::end(kOwned), n) != std::end(kOwned) ||
-                       (n.rfind("presence_", 0) == 0 && e.path().extension() == ".png");
-    if (owned) old.push_back(e.path());
-  }
+  const std::vector<fs::path> old = bench_owned(out);
   for (const auto& p : old) {
     fs::remove_all(p, ec);
     if (ec) throw UsageError("cannot replace " + p.string() + " of an earlier run: " + ec.message() +
@@ -243,6 +266,15 @@ int cmd_bench(const BenchOptions& o) {
   // once the whole run has succeeded: a run never leaves stale or half-written results beside new ones.
   const fs::path out_final = o.out_dir;
   const bool out_existed = fs::exists(out_final, ec);
+  // A folder that is not an earlier bench output (a home folder with its own videos/) keeps what it has:
+  // nothing of it is replaced, so names bench would write are refused.
+  if (out_existed && !is_bench_output(out_final)) {
+    const std::vector<fs::path> clash = bench_owned(out_final);
+    if (!clash.empty())
+      throw UsageError("--out " + o.out_dir + " already holds " + clash.front().filename().string() +
+                       ", which is not from an earlier `pvm bench` (that folder's summary.json would say so) — "
+                       "choose a new or empty folder, or one an earlier pvm bench wrote");
+  }
   fs::create_directories(out_final, ec);
   if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
   const fs::path stage = out_final / ".pvm-bench-partial";

@@ -228,6 +228,14 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
   // has run: an interrupted or failed run leaves the folder as it was (no stale or truncated videos).
   const fs::path final_out = fs::path(o.out);
   const bool out_existed = fs::exists(final_out, ec);
+  // Only an earlier approach output (its trials.csv) has its videos/ and summaries replaced; a folder
+  // that holds such names of its own is refused.
+  if (out_existed && !fs::is_regular_file(final_out / "trials.csv", ec))
+    for (const char* name : {"videos", "summary.json", "summary.csv"})
+      if (fs::exists(final_out / name, ec))
+        throw UsageError(fmt::format("--out {} already holds {}, which is not from an earlier `pvm approach` (it has "
+                                     "no trials.csv) — choose a new or empty folder",
+                                     o.out, name));
   const fs::path stage = final_out / ".pvm-approach-partial";
   fs::remove_all(stage, ec);
   fs::create_directories(stage / "videos", ec);

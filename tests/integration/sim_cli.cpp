@@ -229,6 +229,14 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
+  // A folder with its own videos/ (not an approach output) is refused and left alone.
+  const std::string home = temp_dir("approach_bad") + "/home";
+  fs::create_directories(home + "/videos");
+  std::ofstream(home + "/videos/holiday.mp4") << "mine";
+  r = pvm_cmd("approach --tracker gt --trials 1 --out " + home);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("already holds videos, which is not from an earlier `pvm approach`"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(home + "/videos/holiday.mp4"));
   r = pvm_cmd("approach --tracker pvm:r/x_y/final.pvm,pvm:r/x/y/final.pvm --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("give one video file name"), std::string::npos) << r.out;

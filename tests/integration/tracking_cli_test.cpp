@@ -219,18 +219,21 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'Center' twice"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir + "/bad/summary.json"));
-  // An --out that is a file; and a file where an earlier run's folder was, which a run replaces (it
-  // writes into a staging folder and then replaces the earlier outputs).
+  // An --out that is a file; and a folder that holds names bench writes without being a bench output (a
+  // home folder with its own videos/): refused, nothing of it touched (a run replaces only an earlier
+  // bench run's outputs).
   std::ofstream(dir + "/blocked_file") << "x";
   r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked_file");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("cannot create the output folder"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("internal error"), std::string::npos) << r.out;
-  fs::create_directories(dir + "/blocked/results");
-  std::ofstream(dir + "/blocked/results/null") << "x";
-  r = pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/blocked");
-  EXPECT_EQ(r.code, 0) << r.out;
-  EXPECT_TRUE(fs::is_directory(dir + "/blocked/results/null")) << r.out;
+  fs::create_directories(dir + "/home/videos");
+  std::ofstream(dir + "/home/videos/holiday.mp4") << "mine";
+  r = pvm_cmd("bench --trackers null --videos --data " + test + " --out " + dir + "/home");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("already holds videos, which is not from an earlier `pvm bench`"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/home/videos/holiday.mp4"));
+  EXPECT_FALSE(fs::exists(dir + "/home/.pvm-bench-partial"));
   // Unknown tracker and missing snapshot: clear errors before any work.
   r = pvm_cmd("bench --trackers csrt,nosuch --data " + test + " --out " + dir + "/c");
   EXPECT_NE(r.code, 0);
