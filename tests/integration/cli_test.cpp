@@ -308,7 +308,11 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   c = pvm("bench --trackers 'center,,null' --data x --out " + dir + "/b");
   EXPECT_EQ(c.code, 2) << c.out;
   EXPECT_NE(c.out.find("'center,,null' has an empty entry"), std::string::npos) << c.out;
-  c = pvm("bench --trackers 'center, nosuch' --data " + pvm::test::shared_data_dir() + "/labeled/vot --out " + dir + "/b");
+  const std::string seq = dir + "/seq";
+  fs::create_directories(seq);
+  for (int i = 0; i < 3; ++i) cv::imwrite(seq + "/" + std::to_string(i) + ".png", cv::Mat(24, 32, CV_8UC3, cv::Scalar(50, 90, 20)));
+  std::ofstream(seq + "/boxes.csv") << "1,1,5,5\n1,1,5,5\n1,1,5,5\n";
+  c = pvm("bench --trackers 'center, nosuch' --data " + seq + " --out " + dir + "/b");
   EXPECT_EQ(c.code, 2) << c.out;
   EXPECT_NE(c.out.find("unknown tracker 'nosuch'"), std::string::npos) << c.out;
   // A FIFO given as data is not "missing".
