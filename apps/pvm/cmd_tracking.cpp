@@ -25,6 +25,7 @@
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 #include "pvm/serve.h"
+#include "pvm/staging_folder.h"
 #include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
@@ -156,23 +157,6 @@ bool is_bench_output(const fs::path& out) {
   }
 }
 
-// Moves a finished bench run from `stage` into `out`, first removing what an earlier run wrote there
-// (the files and folders `pvm bench` writes; anything else in the folder is left alone).
-void publish_bench_outputs(const fs::path& stage, const fs::path& out) {
-  std::error_code ec;
-  const std::vector<fs::path> old = bench_owned(out);
-  for (const auto& p : old) {
-    fs::remove_all(p, ec);
-    if (ec) throw UsageError("cannot replace " + p.string() + " of an earlier run: " + ec.message() +
-                             " — remove it, or choose another --out");
-  }
-  for (const auto& e : fs::directory_iterator(stage, ec)) {
-    fs::rename(e.path(), out / e.path().filename(), ec);
-    if (ec) throw UsageError("cannot move " + e.path().string() + " into " + out.string() + ": " + ec.message());
-  }
-  fs::remove_all(stage, ec);
-}
-
 }  // namespace
 
 int cmd_bench(const BenchOptions& o) {
@@ -275,22 +259,9 @@ int cmd_bench(const BenchOptions& o) {
                        ", which is not from an earlier `pvm bench` (that folder's summary.json would say so) — "
                        "choose a new or empty folder, or one an earlier pvm bench wrote");
   }
-  fs::create_directories(out_final, ec);
-  if (ec) throw UsageError("cannot create the output folder '" + o.out_dir + "': " + ec.message() + " — choose another --out");
-  const fs::path stage = out_final / ".pvm-bench-partial";
-  fs::remove_all(stage, ec);
-  struct StageGuard {
-    fs::path dir, out;
-    bool remove_out = false, done = false;
-    ~StageGuard() {
-      std::error_code e;
-      if (done) return;
-      fs::remove_all(dir, e);
-      if (remove_out && fs::is_empty(out, e)) fs::remove(out, e);  // a folder made for a run that failed
-    }
-  } stage_guard{stage, out_final, !out_existed};
+  StagingFolder stage(out_final, ".pvm-bench-partial", "--out");
   BenchOptions so = o;
-  so.out_dir = stage.string();
+  so.out_dir = stage.path().string();
   // And every output folder, so that one blocked by a file fails before any work too.
   auto make_dir = [&](const fs::path& d) {
     fs::create_directories(d, ec);
@@ -358,8 +329,7 @@ int cmd_bench(const BenchOptions& o) {
   for (const auto& r : reports)
     std::printf("%-28s %8.3f %8.3f %8.3f %8.1f %9.2f\n", r.tracker.c_str(), r.total.auc, r.total.precision_at_20,
                 r.total.accuracy_at_1, r.total.presence_score, 1000 * r.total.mean_seconds_per_frame);
-  publish_bench_outputs(stage, out_final);
-  stage_guard.done = true;
+  stage.publish(bench_owned(out_final));
   std::printf("\nreport: %s\n", (out_final / "report.html").c_str());
   return 0;
 }

@@ -15,6 +15,7 @@
 #include "pvm/rng.h"
 #include "pvm/scoring.h"
 #include "pvm/sim_tools.h"
+#include "pvm/staging_folder.h"
 
 namespace fs = std::filesystem;
 
@@ -236,22 +237,11 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
         throw UsageError(fmt::format("--out {} already holds {}, which is not from an earlier `pvm approach` (it has "
                                      "no trials.csv) — choose a new or empty folder",
                                      o.out, name));
-  const fs::path stage = final_out / ".pvm-approach-partial";
-  fs::remove_all(stage, ec);
-  fs::create_directories(stage / "videos", ec);
-  if (ec) throw UsageError(fmt::format("--out {}: cannot create it: {} — choose another --out", o.out, ec.message()));
-  struct StageGuard {
-    fs::path dir, out;
-    bool remove_out = false, done = false;
-    ~StageGuard() {
-      std::error_code e;
-      if (done) return;
-      fs::remove_all(dir, e);
-      if (remove_out && fs::is_empty(out, e)) fs::remove(out, e);
-    }
-  } guard{stage, final_out, !out_existed};
+  StagingFolder stage(final_out, ".pvm-approach-partial", "--out");
+  fs::create_directories(stage.path() / "videos", ec);
+  if (ec) throw UsageError(fmt::format("--out {}: cannot create its videos folder: {}", o.out, ec.message()));
   ApproachOptions so = o;
-  so.out = stage.string();
+  so.out = stage.path().string();
 
   GlContext gl;
   std::vector<TrackerApproach> all;
@@ -348,14 +338,10 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
   write_text(fs::path(so.out) / "summary.csv", csv);
   write_text(fs::path(so.out) / "trials.csv", tcsv);
   // Publish: the earlier run's outputs out, this run's in.
-  for (const char* name : {"summary.json", "summary.csv", "trials.csv", "videos"}) {
-    fs::remove_all(final_out / name, ec);
-    if (ec) throw UsageError(fmt::format("--out {}: cannot replace {} of an earlier run: {}", o.out, name, ec.message()));
-    fs::rename(stage / name, final_out / name, ec);
-    if (ec) throw UsageError(fmt::format("--out {}: cannot move {} into place: {}", o.out, name, ec.message()));
-  }
-  fs::remove_all(stage, ec);
-  guard.done = true;
+  std::vector<fs::path> earlier;
+  for (const char* name : {"summary.json", "summary.csv", "trials.csv", "videos"})
+    if (fs::exists(final_out / name, ec)) earlier.push_back(final_out / name);
+  stage.publish(earlier);
   return all;
 }
 
