@@ -16,9 +16,11 @@
 
 namespace {
 
-const char* kModels[] = {"paper_green_ball", "reference_experiment1_green_ball", "tiny", "paper_green_ball"};
+const char* kModels[] = {"paper_green_ball", "reference_experiment1_green_ball", "tiny", "paper_green_ball",
+                         "paper_green_ball_192"};
 
-// Model 3 is paper_green_ball with hidden 10×10 instead of 7×7: about 4× the parameters.
+// Model 3 is paper_green_ball with hidden 10×10 instead of 7×7 (3.3× the parameters), model 4 the same
+// model with about 4× the units (paper_green_ball_192: 3.9× the parameters).
 pvm::ModelSpec model_spec(int index) {
   pvm::ModelSpec spec = pvm::load_spec(std::string(PVM_SOURCE_DIR) + "/model_zoo/" + kModels[index] + ".json");
   if (index == 3) {
@@ -93,7 +95,7 @@ void BM_Memory(benchmark::State& state) {
   state.counters["added_over_state"] = (peak - base) / bytes;
   state.SetLabel(spec.name + (inference_only ? " inference-only" : " learning") + " threads=2");
 }
-BENCHMARK(BM_Memory)->ArgNames({"model", "inference_only"})->ArgsProduct({{0, 1, 3}, {0, 1}})->Iterations(1);
+BENCHMARK(BM_Memory)->ArgNames({"model", "inference_only"})->ArgsProduct({{0, 1, 3, 4}, {0, 1}})->Iterations(1);
 
 // The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write) and a read-modify-write
 // stream like the momentum update (w += m = s·m + t·a, 16 bytes per element: read and write two
@@ -170,7 +172,7 @@ BENCHMARK(BM_ReadModifyWrite)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()
 
 BENCHMARK(BM_Step)
     ->ArgNames({"model", "threads", "learning"})
-    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0, 2}})
+    ->ArgsProduct({{0, 1, 3, 4}, {1, 2}, {1, 0, 2}})
     ->Args({2, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
@@ -202,7 +204,7 @@ void BM_Fraction(benchmark::State& state) {
 }
 BENCHMARK(BM_Fraction)
     ->ArgNames({"model", "threads", "learning"})
-    ->ArgsProduct({{0, 1, 3}, {1, 2}, {1, 0, 2}})
+    ->ArgsProduct({{0, 1, 3, 4}, {1, 2}, {1, 0, 2}})
     ->Unit(benchmark::kSecond)
     ->UseRealTime()
     ->Iterations(1);

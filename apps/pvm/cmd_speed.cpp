@@ -328,7 +328,7 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
                                  "roofline, thread scaling, memory (docs/performance.md)");
   sub->add_option("--model", o->models, "model spec or model_zoo name; repeatable (default paper_green_ball)");
   auto* hidden = sub->add_option("--hidden", o->hidden,
-                                 "override hidden_block_size (e.g. 10: a model about 4x paper_green_ball)");
+                                 "override hidden_block_size (e.g. 10: paper_green_ball with 3.3x the parameters)");
   sub->add_option("--threads", o->threads, "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
       ->delimiter(',');
   sub->add_option("--seconds", o->seconds,

@@ -14,7 +14,7 @@ namespace pvm {
 namespace {
 
 const std::vector<std::string> kZoo = {
-    "paper_green_ball",        "paper_stop_sign",
+    "paper_green_ball",        "paper_green_ball_192",     "paper_stop_sign",
     "paper_face",              "paper_experiment2",
     "reference_experiment1_green_ball", "reference_experiment1_stop_sign",
     "reference_experiment1_face",       "reference_experiment2",
