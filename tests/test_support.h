@@ -1,6 +1,7 @@
 // Small helpers shared by the test programs: locating real data, temporary folders, running `pvm`.
 #pragma once
 #include <string>
+#include <vector>
 
 namespace pvm::test {
 
@@ -13,6 +14,10 @@ std::string temp_dir(const std::string& tag);
 // Runs a shell command, returns its exit status (as from WEXITSTATUS, or 128+signal) and captures
 // stdout+stderr into `output`.
 int run_command(const std::string& cmd, std::string& output);
+// Runs argv[0] with argv (no shell), waits until `ready` exists (at most 60 s), sends `sig` and waits
+// for the process. Returns its exit status (the code, or 128 + the signal that killed it; -1 when
+// `ready` never appeared, the process then killed) with stdout+stderr in `output`.
+int run_and_signal(const std::vector<std::string>& argv, const std::string& ready, int sig, std::string& output);
 
 }  // namespace pvm::test
 

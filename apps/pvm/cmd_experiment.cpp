@@ -19,6 +19,7 @@
 #include "cmd_tracking.h"
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
+#include "pvm/stop_signals.h"
 #include "pvm/frames.h"
 #include "pvm/json_limits.h"
 #include "pvm/network_snapshot.h"
@@ -349,6 +350,9 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
 }  // namespace
 
 int cmd_experiment(const std::string& kind, const std::string& config_path, const std::string& out_override) {
+  // SIGINT / SIGTERM: a training stage stops at a step boundary and writes its snapshot (run again to
+  // continue it); a benchmark stage stops at a frame and leaves nothing (run again to redo it).
+  StopSignals stop;
   const std::set<std::string> common = {"model", "model_overrides", "seed", "threads", "snapshots", "test",
                                         "trackers", "settle", "protocol", "resolution", "jobs", "out",
                                         "reference_baselines", "description"};

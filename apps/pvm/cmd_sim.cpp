@@ -7,6 +7,7 @@
 
 #include "commands.h"
 #include "pvm/errors.h"
+#include "pvm/stop_signals.h"
 #include "pvm/sim_tools.h"
 
 namespace pvm {
@@ -81,6 +82,7 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                    o.camera = sim::parse_camera(sa->camera, "--camera");
                    o.progress = !sa->no_progress;
                    o.shadows = !sa->no_shadows;
+                   StopSignals stop;  // SIGINT / SIGTERM: stop at a frame, nothing written (exit 130 / 143)
                    const nlohmann::json m = sim::run_synth(o);
                    int present = 0, total = 0;
                    for (const auto& s : m["sequences"]) {
@@ -126,6 +128,7 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                    o.distractors = !aa->no_distractors;
                    o.light_events = !aa->no_lights;
                    o.progress = !aa->no_progress;
+                   StopSignals stop;  // SIGINT / SIGTERM: stop at a frame, nothing written (exit 130 / 143)
                    const auto res = sim::run_approach(o);
                    std::printf("%-40s %8s %9s %7s %17s %10s\n", "tracker", "steps", "reached", "rate",
                                "95% CI (Wilson)", "mean time");

@@ -160,6 +160,7 @@ bool is_bench_output(const fs::path& out) {
 }  // namespace
 
 int cmd_bench(const BenchOptions& o) {
+  StopSignals stop;  // SIGINT / SIGTERM: stop at the next frame, the staged outputs removed (exit 130 / 143)
   const Protocol protocol = o.protocol == "otb" ? Protocol::kOtb : Protocol::kPvm;
   if (o.protocol != "otb" && o.protocol != "pvm")
     throw UsageError("--protocol must be 'pvm' (the paper's, §6) or 'otb' (OTB one-pass evaluation)");

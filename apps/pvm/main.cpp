@@ -264,6 +264,9 @@ int main(int argc, char** argv) {
       topt.progress = !no_progress;
       return pvm::run_train_served(topt, sopt);
     }
+  } catch (const pvm::Interrupted& e) {
+    std::fprintf(stderr, "pvm: %s\n", e.what());
+    return 128 + e.signal();
   } catch (const pvm::UsageError& e) {
     std::fprintf(stderr, "pvm: %s\n", e.what());
     return 2;

@@ -41,6 +41,17 @@ class UsageError : public Error {
   using Error::Error;
 };
 
+// A run stopped by SIGINT or SIGTERM before it finished (StopSignals): the command exits with 128 + the
+// signal (130, 143) after its outputs are cleaned up.
+class Interrupted : public Error {
+ public:
+  Interrupted(int signal, const std::string& msg) : Error(msg), signal_(signal) {}
+  int signal() const { return signal_; }
+
+ private:
+  int signal_;
+};
+
 // A spec option that pvm accepts but does not implement yet.
 class UnsupportedError : public SpecError {
  public:

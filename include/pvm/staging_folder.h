@@ -1,9 +1,10 @@
 // Outputs written whole or not at all, for commands that write a folder of results into an --out that
 // may hold an earlier run's (pvm bench, pvm approach): everything goes into a hidden staging folder
 // inside --out, and publish() replaces the earlier run's entries with it once the whole run has
-// succeeded. A run that fails (an exception, so the object is destroyed unpublished) removes the staging
-// folder, and --out too if this run made it and it is empty. A run killed by a signal leaves only the
-// hidden staging folder, which the next run to the same --out removes. Header-only.
+// succeeded. A run that fails (an exception, so the object is destroyed unpublished; SIGINT and SIGTERM
+// become one through StopSignals::throw_if_received) removes the staging folder, and --out too if this
+// run made it and it is empty. A run killed outright (SIGKILL, a crash) leaves only the hidden staging
+// folder, which the next run to the same --out removes. Header-only.
 #pragma once
 #include <filesystem>
 #include <string>

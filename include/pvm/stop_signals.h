@@ -4,11 +4,15 @@
 #include <signal.h>
 
 #include <atomic>
+#include <string>
+
+#include "pvm/errors.h"
 
 namespace pvm {
 
 namespace detail {
 inline std::atomic<int> g_stop_signal{0};
+inline std::atomic<int> g_installed{0};  // StopSignals alive (nested ones count)
 extern "C" inline void pvm_on_stop_signal(int sig) { g_stop_signal.store(sig); }
 }  // namespace detail
 
@@ -23,8 +27,10 @@ class StopSignals {
     sa.sa_flags = 0;
     sigaction(SIGINT, &sa, &old_int_);
     sigaction(SIGTERM, &sa, &old_term_);
+    detail::g_installed.fetch_add(1);
   }
   ~StopSignals() {
+    detail::g_installed.fetch_sub(1);
     sigaction(SIGINT, &old_int_, nullptr);
     sigaction(SIGTERM, &old_term_, nullptr);
   }
@@ -34,6 +40,15 @@ class StopSignals {
   int signal() const { return detail::g_stop_signal.load(); }
   // The same, for code that does not hold the object (0 also when no StopSignals is installed).
   static int received() { return detail::g_stop_signal.load(); }
+  // For commands that write their outputs whole or not at all (bench, approach, synth): throws
+  // Interrupted when a signal came while a StopSignals is installed, so that unwinding removes what
+  // was staged. `what` says what is left.
+  static void throw_if_received(
+      const std::string& what = "nothing was written (the outputs of an earlier run are as they were)") {
+    if (detail::g_installed.load() == 0) return;
+    if (const int sig = received())
+      throw Interrupted(sig, std::string("stopped by ") + (sig == SIGTERM ? "SIGTERM" : "SIGINT") + ": " + what);
+  }
 
  private:
   struct sigaction old_int_ {}, old_term_ {};

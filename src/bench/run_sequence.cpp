@@ -9,6 +9,7 @@
 #include "pvm/errors.h"
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
+#include "pvm/stop_signals.h"
 
 namespace pvm {
 namespace {
@@ -57,6 +58,7 @@ SequenceRun run_sequence(Tracker& tracker, const Sequence& seq, Protocol protoco
   int native_w = 0, native_h = 0;
   int i = 0;
   for (;; ++i) {
+    StopSignals::throw_if_received();  // Ctrl-C on a bench: stop at a frame, the staged outputs removed
     cv::Mat native;
     if (!frames.next(native)) break;
     if (i >= n_labels) {

@@ -16,6 +16,7 @@
 #include "pvm/scoring.h"
 #include "pvm/sim_tools.h"
 #include "pvm/staging_folder.h"
+#include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
 
@@ -124,6 +125,7 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
   bool primed = false;
   cv::Mat bgr, big;
   for (int i = 0; i < max_frames; ++i) {
+    StopSignals::throw_if_received();  // Ctrl-C: stop at a frame, the staged outputs removed
     const FrameTruth t = render_frame(renderer, world, cam, bgr);
     const MaybeBox gt = t.visible && t.visible_pixels >= 3 ? t.visible : std::nullopt;
     tracker.set_ground_truth(gt, i);

@@ -12,6 +12,7 @@
 #include "pvm/rng.h"
 #include "pvm/sim.h"
 #include "pvm/sim_tools.h"
+#include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
 
@@ -149,6 +150,7 @@ nlohmann::json run_synth(const SynthOptions& o) {
           "frame,visible_x,visible_y,visible_w,visible_h,full_x,full_y,full_w,full_h,visible_pixels,distance_m\n";
       int present = 0;
       for (int i = 0; i < o.frames; ++i) {
+        StopSignals::throw_if_received("nothing was written to --out (an earlier output there is as it was)");
         world.step_frame();
         cv::Mat bgr;
         const auto t0 = std::chrono::steady_clock::now();

@@ -266,3 +266,30 @@ TEST(SimCli, ApproachRefusesBadArguments) {
 }
 
 }  // namespace
+
+// SIGINT or SIGTERM (Ctrl-C) stops synth and approach at a frame with 130 / 143, and nothing of the run
+// is left: synth's hidden staging folder is removed (it once stayed until the next run), and an
+// earlier approach output in --out is as it was.
+TEST(SimCli, SynthAndApproachStoppedBySignalLeaveNothing) {
+  const std::string dir = temp_dir("sim_signal");
+  std::string log;
+  int code = pvm::test::run_and_signal({PVM_EXE, "synth", "--scenes", "3", "--frames", "400", "--size", "48", "--out",
+                                        dir + "/syn", "--no-progress"},
+                                       dir + "/.syn.pvm-synth-partial", SIGTERM, log);
+  EXPECT_EQ(code, 143) << log;
+  EXPECT_NE(log.find("stopped by SIGTERM: nothing was written to --out"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(dir + "/.syn.pvm-synth-partial"));
+  EXPECT_FALSE(fs::exists(dir + "/syn"));
+
+  const std::string out = dir + "/approach";
+  Result r = pvm_cmd("approach --tracker center --trials 1 --size 48 --seed 2 --out " + out + " --no-progress");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string before = slurp(fs::path(out) / "trials.csv");
+  code = pvm::test::run_and_signal({PVM_EXE, "approach", "--tracker", "gt", "--trials", "40", "--size", "48",
+                                    "--videos", "40", "--out", out, "--no-progress"},
+                                   out + "/.pvm-approach-partial", SIGINT, log);
+  EXPECT_EQ(code, 130) << log;
+  EXPECT_NE(log.find("stopped by SIGINT"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(out + "/.pvm-approach-partial"));
+  EXPECT_EQ(slurp(fs::path(out) / "trials.csv"), before);
+}

@@ -466,6 +466,23 @@ TEST(TrackingCli, ExperimentStoppedBySigintExits130) {
   EXPECT_TRUE(fs::exists(dir + "/out/train/final.pvm"));
 }
 
+// Ctrl-C on a bench stops it at a frame with 130, and nothing of the run is left in --out: the staging
+// folder is removed (it once stayed until the next run) and an earlier bench's outputs are as they were.
+TEST(TrackingCli, BenchStoppedBySigintLeavesTheEarlierOutputs) {
+  const std::string seq = make_labeled("bench_sig_seq", 1500, 0);
+  const std::string out = temp_dir("bench_sig") + "/out";
+  Result r = pvm_cmd("bench --trackers null --data " + seq + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string before = slurp(out + "/summary.json");
+  std::string log;
+  const int code = pvm::test::run_and_signal({PVM_EXE, "bench", "--trackers", "csrt,kcf", "--data", seq, "--out", out},
+                                             out + "/.pvm-bench-partial", SIGINT, log);
+  EXPECT_EQ(code, 130) << log;
+  EXPECT_NE(log.find("stopped by SIGINT: nothing was written"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(out + "/.pvm-bench-partial"));
+  EXPECT_EQ(slurp(out + "/summary.json"), before);
+}
+
 // Every key is checked before the training stage (which takes hours on the shipped configs), and
 // nothing is created for a config that fails; these were internal errors, silent runs or late errors.
 TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
