@@ -104,7 +104,9 @@ int main(int argc, char** argv) {
   auto* train_seed =
       train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->check(pvm::kSeedCheck);
   train->add_option("--out", topt.out_dir, "output folder for snapshots and train_log.csv (default runs/train)");
-  train->add_option("--snapshot-every", topt.snapshot_every, "write a snapshot every K steps (default 100000)");
+  auto* snapshot_every =
+      train->add_option("--snapshot-every", topt.snapshot_every,
+                        "write a snapshot every K steps (default 100000; a resumed run keeps its snapshot's)");
   train->add_option("--log-every", topt.log_every, "log (CSV, plain progress lines) every K steps (default 1000)");
   train->add_flag("--frozen", topt.frozen, "run with learning frozen: forward passes and features only");
   train->add_flag("--supervised", topt.supervised,
@@ -262,6 +264,7 @@ int main(int argc, char** argv) {
         throw pvm::UsageError("--threads " + std::to_string(topt.threads) +
                               ": give a number of worker threads >= 1 (0, or leave it out, for all cores)");
       topt.progress = !no_progress;
+      topt.snapshot_every_given = snapshot_every->count() > 0;
       return pvm::run_train_served(topt, sopt);
     }
   } catch (const pvm::Interrupted& e) {

@@ -54,6 +54,9 @@ struct TrainOptions {
   uint64_t seed = 1;
   std::string out_dir = "runs/train";
   int64_t snapshot_every = 100000;
+  // False: --snapshot-every was not given, and a resumed run keeps its snapshot's interval (which
+  // compat_supervised_reset's labeled stream also follows).
+  bool snapshot_every_given = true;
   std::vector<int64_t> snapshot_at;  // also write snapshot_<N>.pvm when the step count reaches each N
   int64_t log_every = 1000;
   bool frozen = false;  // run with learning frozen (forward passes and features only)

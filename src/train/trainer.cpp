@@ -191,11 +191,43 @@ int run_train(const TrainOptions& opt) {
     throw;
   }
   Feed& frames = *feed;
+  const bool resuming = !opt.resume_path.empty();
   if (opt.supervised) {
-    const double rate = opt.supervised_rate_override >= 0 ? opt.supervised_rate_override : spec.supervised_rate;
+    // A supervised run resumed goes on at its own readout rate (as it may have been set by
+    // --supervised-rate or the console); a new one, or one that was not supervised, starts at the spec's.
+    double rate = spec.supervised_rate;
+    if (opt.supervised_rate_override >= 0)
+      rate = opt.supervised_rate_override;
+    else if (resuming && run.value("supervised", false))
+      rate = net->learning().readout_lr;
     net->learning().readout_lr = rate;
-  } else if (opt.resume_path.empty()) {
+  } else if (!resuming) {
     net->learning().readout_lr = 0.0;
+  }
+  // The snapshot interval: a resumed run keeps its own unless --snapshot-every is given.
+  int64_t snapshot_every = opt.snapshot_every;
+  if (resuming && !opt.snapshot_every_given && run.contains("snapshot_every") &&
+      run["snapshot_every"].is_number_integer() && run["snapshot_every"].get<int64_t>() > 0)
+    snapshot_every = run["snapshot_every"].get<int64_t>();
+  if (resuming && opt.snapshot_every_given && opt.supervised && spec.compat_supervised_reset &&
+      run.contains("snapshot_every") && run["snapshot_every"] != snapshot_every)
+    std::fprintf(stderr,
+                 "pvm train: --snapshot-every %lld differs from the snapshot's %s, and compat_supervised_reset "
+                 "restarts the labeled stream at every snapshot: this is not the run it continues\n",
+                 static_cast<long long>(snapshot_every), run["snapshot_every"].dump().c_str());
+  // Learning frozen in the snapshot (--frozen, or the console's freeze_learning) stays frozen, except
+  // for --supervised / --prime, which ask for the readouts to learn.
+  if (resuming && net->learning().frozen && !opt.frozen) {
+    if (opt.supervised) {
+      net->learning().frozen = false;
+      std::fprintf(stderr, "pvm train: %s was saved with learning frozen; --supervised turns learning on again\n",
+                   opt.resume_path.c_str());
+    } else {
+      std::fprintf(stderr,
+                   "pvm train: %s was saved with learning frozen (--frozen or the console's freeze_learning): "
+                   "the run goes on frozen (the console's unfreeze_learning turns learning on)\n",
+                   opt.resume_path.c_str());
+    }
   }
   if (opt.prime) net->learning().predictor_frozen = true;
   int64_t delivered = 0;
@@ -235,6 +267,7 @@ int run_train(const TrainOptions& opt) {
     r["repeat_next_frame"] = repeat_next;
     r["data_fingerprint"] = fingerprint;
     r["supervised"] = opt.supervised;
+    r["snapshot_every"] = snapshot_every;
     // Whether the readouts were ever taught (this run or one it continues): an untrained readout
     // tracks nothing, which `pvm bench` warns about.
     r["readout_trained"] = run.value("readout_trained", false) || opt.supervised;
@@ -312,7 +345,7 @@ int run_train(const TrainOptions& opt) {
     const int64_t done = net->steps_done();
     // The reference restarts the labeled stream at every periodic snapshot (QUIRK, §3.4); the frame
     // count restarts with it, so a resumed run continues from the same place.
-    if (opt.supervised && spec.compat_supervised_reset && done % opt.snapshot_every == 0) {
+    if (opt.supervised && spec.compat_supervised_reset && done % snapshot_every == 0) {
       frames.skip_to(0);
       delivered = 0;
     }
@@ -363,7 +396,7 @@ int run_train(const TrainOptions& opt) {
       }
     }
     const bool listed = std::find(opt.snapshot_at.begin(), opt.snapshot_at.end(), done) != opt.snapshot_at.end();
-    if ((done % opt.snapshot_every == 0 || listed) && done != last) {
+    if ((done % snapshot_every == 0 || listed) && done != last) {
       snapshot(fmt::format("snapshot_{:010d}.pvm", done));
     }
   }

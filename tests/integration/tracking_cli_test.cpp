@@ -593,6 +593,34 @@ TEST(TrackingCli, SupervisedStreamRestartsAtSnapshotsWhenAsked) {
   ASSERT_EQ(pvm_cmd("train --model " + dir + "/reset.json --steps 20 --out " + dir + "/b" + common).code, 0);
   ASSERT_EQ(pvm_cmd("train --resume " + dir + "/b/final.pvm --steps 10 --out " + dir + "/b2" + common).code, 0);
   EXPECT_EQ(hash(dir + "/b2/final.pvm"), hash(dir + "/a/final.pvm"));
+  // Resumed with neither --supervised-rate nor --snapshot-every: the snapshot's readout rate and
+  // interval carry on (the rate once fell back to the spec's, the stream restarted at the default).
+  ASSERT_EQ(pvm_cmd("train --resume " + dir + "/b/final.pvm --steps 10 --supervised --threads 1 --data " + seq +
+                    " --out " + dir + "/b3").code, 0);
+  EXPECT_EQ(hash(dir + "/b3/final.pvm"), hash(dir + "/a/final.pvm"));
+  const nlohmann::json run = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/b3/final.pvm").out)["run"];
+  EXPECT_EQ(run.value("snapshot_every", 0), 10);
+}
+
+// A snapshot saved with learning frozen: resumed with --supervised its readouts learn again (it once
+// went on frozen and taught nothing, exit 0); resumed plainly it stays frozen, and says so.
+TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
+  const std::string seq = make_labeled("frozen_seq", 30, 0);
+  const std::string dir = temp_dir("frozen_resume");
+  auto params = [&](const std::string& snap) {
+    return nlohmann::json::parse(pvm_cmd("info --json " + snap).out).at("params_hash").get<std::string>();
+  };
+  ASSERT_EQ(pvm_cmd("train --model " + source_path("model_zoo/tiny.json") + " --frozen --steps 10 --data " + seq +
+                    "/frames --out " + dir + "/f").code, 0);
+  Result r = pvm_cmd("train --resume " + dir + "/f/final.pvm --steps 10 --out " + dir + "/g");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("saved with learning frozen"), std::string::npos) << r.out;
+  EXPECT_EQ(params(dir + "/g/final.pvm"), params(dir + "/f/final.pvm"));
+  r = pvm_cmd("train --resume " + dir + "/f/final.pvm --supervised --supervised-rate 0.05 --steps 10 --data " + seq +
+              " --out " + dir + "/h");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("--supervised turns learning on again"), std::string::npos) << r.out;
+  EXPECT_NE(params(dir + "/h/final.pvm"), params(dir + "/f/final.pvm"));
 }
 
 }  // namespace
