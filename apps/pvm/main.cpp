@@ -125,9 +125,9 @@ int main(int argc, char** argv) {
   train->add_option("--dashboard", sopt.dashboard_port,
                     "serve a live web dashboard on PORT (panels, error curves, command buttons; 0 = any free port)")
       ->check(kPortCheck);
-  train->add_option("--listen", sopt.listen,
+  auto* train_listen = train->add_option("--listen", sopt.listen,
                     "address the console and dashboard listen on (default 127.0.0.1; another address needs a token)");
-  train->add_option("--token", sopt.token,
+  auto* train_token = train->add_option("--token", sopt.token,
                     "token required on every console connection and dashboard request (generated and printed for a "
                     "non-local --listen when not given)");
 
@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
       ->check(kPortCheck);
   track->add_option("--console", ksopt.console_port, "open the TCP console on PORT (run control and `get`; 0 = any free port)")
       ->check(kPortCheck);
-  track->add_option("--listen", ksopt.listen, "address for --dashboard/--console (default 127.0.0.1; another needs a token)");
-  track->add_option("--token", ksopt.token, "token for --dashboard/--console (generated for a non-local --listen)");
+  auto* track_listen = track->add_option("--listen", ksopt.listen, "address for --dashboard/--console (default 127.0.0.1; another needs a token)");
+  auto* track_token = track->add_option("--token", ksopt.token, "token for --dashboard/--console (generated for a non-local --listen)");
 
   std::vector<std::string> check_paths;
   auto* data = app.add_subcommand("data", "Dataset tools");
@@ -238,6 +238,16 @@ int main(int argc, char** argv) {
     }
   }
   try {
+    // --listen and --token only say how the console and dashboard listen: alone they did nothing.
+    auto serve_options_need_a_server = [](CLI::Option* listen, CLI::Option* token, const pvm::ServeOptions& s) {
+      if (s.console_port >= 0 || s.dashboard_port >= 0) return;
+      if (listen->count() > 0 || token->count() > 0)
+        throw pvm::UsageError(std::string(listen->count() > 0 ? "--listen" : "--token") +
+                              " sets how the console and the dashboard listen, and neither is open: add --console PORT "
+                              "or --dashboard PORT, or drop it");
+    };
+    if (*train) serve_options_need_a_server(train_listen, train_token, sopt);
+    if (*track) serve_options_need_a_server(track_listen, track_token, ksopt);
     if (*info) return cmd_info(info_path, info_json);
     if (*bench) return pvm::cmd_bench(bopt);
     if (*experiment) return pvm::cmd_experiment(exp_kind, exp_config, exp_out);

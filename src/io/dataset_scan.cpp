@@ -47,7 +47,8 @@ std::vector<std::string> image_files(const fs::path& dir) {
   std::vector<std::string> out;
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file(ec) && is_image_name(e.path())) out.push_back(e.path().string());
+    if (e.is_regular_file(ec) && is_image_name(e.path()) && e.path().filename().string()[0] != '.')
+      out.push_back(e.path().string());
   }
   sort_frame_names(out);
   return out;

@@ -280,7 +280,9 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
     std::vector<std::string> files;
     try {
       for (const fs::directory_entry& e : fs::directory_iterator(path)) {
-        if (e.is_regular_file() && has_image_extension(e.path())) files.push_back(e.path().string());
+        // Hidden files (".thumb.png", macOS "._frame.png") are not frames.
+        if (e.is_regular_file() && has_image_extension(e.path()) && e.path().filename().string()[0] != '.')
+          files.push_back(e.path().string());
       }
     } catch (const fs::filesystem_error& e) {
       throw DataError(fmt::format("folder {} cannot be listed ({}) — check its permissions", path, e.code().message()));
@@ -311,6 +313,19 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
       throw DataError(fmt::format("{}: cannot be decoded as an image — the file is damaged or not an image; replace it",
                                   path));
     return std::make_unique<SingleImageSource>(path, std::move(img));
+  }
+  // FFmpeg renders text files as video (its "tty" demuxer draws .txt files as ANSI art): a label file
+  // given as --data would train on pictures of its text.
+  {
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    for (const char* t : {".txt", ".csv", ".json", ".md", ".xml", ".yaml", ".yml", ".ini", ".log", ".html", ".nfo",
+                          ".asc", ".ans", ".diz"})
+      if (ext == t)
+        throw DataError(fmt::format(
+            "{} is a text file ({}), not a video or an image — labels go with their frames as a labeled sequence "
+            "(--supervised --data FOLDER, docs/datasets.md); give a video, an image, a folder of images or camera:N",
+            path, ext));
   }
   return std::make_unique<VideoSource>(path);
 }

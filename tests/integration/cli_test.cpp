@@ -268,6 +268,13 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   c = pvm("train --model " + tiny + " --data x --steps 1 --supervised --frozen");
   EXPECT_EQ(c.code, 2) << c.out;
   EXPECT_NE(c.out.find("--frozen turns all learning off"), std::string::npos) << c.out;
+  c = pvm("train --model " + tiny + " --data x --steps 1 --listen 0.0.0.0");  // once ignored without a word
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("--listen sets how the console and the dashboard listen, and neither is open"),
+            std::string::npos) << c.out;
+  c = pvm("track --snapshot x.pvm --data y --token abcdefghij");
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("--token sets how"), std::string::npos) << c.out;
   c = pvm("train --resume x.pvm --steps 1 --seed 5");
   EXPECT_EQ(c.code, 2) << c.out;
   EXPECT_NE(c.out.find("a resumed one keeps its own"), std::string::npos) << c.out;
@@ -363,6 +370,24 @@ TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
   expect_clean_failure(r, "nothing");
   r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data camera:97 --steps 5 --out " + dir + "/o3");
   expect_clean_failure(r, "camera:97");
+}
+
+// A label or other text file given as --data is refused (FFmpeg drew .txt files as video, and pvm
+// trained on pictures of the text); hidden files in a frame folder are not frames (a macOS "._" file
+// stopped training, a hidden thumbnail was played as a frame).
+TEST(CliBadInput, TextFilesAreNotVideosAndHiddenFilesAreNotFrames) {
+  const std::string frames = make_frames("hidden_frames", 12);
+  std::string dir = temp_dir("text_data");
+  std::ofstream(dir + "/groundtruth_rect.txt") << std::string(400, 'x') << "\n1,2,3,4\n5,6,7,8\n";
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir +
+                 "/groundtruth_rect.txt --steps 5 --out " + dir + "/o1");
+  expect_clean_failure(r, "is a text file (.txt), not a video");
+  std::ofstream(frames + "/._f0001.png") << "Mac OS X        not an image";
+  cv::imwrite(frames + "/.thumb.png", cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " + dir +
+          "/o2");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("12 frames a cycle"), std::string::npos) << r.out;
 }
 
 TEST(CliBadInput, CorruptTruncatedMismatchedAndNonSnapshots) {
