@@ -100,14 +100,14 @@ int cmd_render(const RenderOptions& o) {
     vw.write(m);
     if (o.png_every > 0 && i % o.png_every == 0) {
       const fs::path png = out.parent_path() / fmt::format("{}_{:06d}.png", out.stem().string(), i);
-      still_files.add(png.string());
-      if (!cv::imwrite(png.string(), m)) throw UsageError("cannot write " + png.string() + " — check the folder");
+      if (!cv::imwrite(still_files.add(png.string()), m))
+        throw UsageError("cannot write " + png.string() + " — check the folder and its free space");
       ++stills;
     }
   }
   if (i == 0) throw DataError(o.data + ": yielded no frame");
   vw.release();
-  video_file.commit();
+  video_file.commit_video(static_cast<long>(i));
   still_files.commit();
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");

@@ -357,7 +357,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   cv::VideoWriter vw;
   cv::Size video_size;
   cv::Mat raw, img;
-  int64_t i = 0, found = 0;
+  int64_t i = 0, found = 0, video_frames = 0;
   bool finished = false;
   for (; stop.signal() == 0 && source->read(raw) && (o.max_frames <= 0 || i < o.max_frames); ++i) {
     if (hook && !hook->at_boundary(net.steps_done())) {
@@ -414,6 +414,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
       // boxes file keeps every frame's own coordinates.
       if (overlay.size() != video_size) cv::resize(overlay, overlay, video_size, 0, 0, cv::INTER_AREA);
       vw.write(overlay);
+      ++video_frames;
     }
   }
   if (hook) hook->on_end(net.steps_done(), "", finished);
@@ -425,7 +426,7 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   }
   if (vw.isOpened()) {
     vw.release();
-    video_file.commit();
+    video_file.commit_video(static_cast<long>(video_frames));
   }
   std::printf("pvm track: %lld frames, target found in %lld; %s%s\n", static_cast<long long>(i),
               static_cast<long long>(found), o.out_csv.empty() ? "" : ("boxes: " + o.out_csv + " ").c_str(),
@@ -450,6 +451,12 @@ static void check_not_an_input(const std::string& out, const std::string& option
 }
 
 static void check_track_options(const TrackOptions& o) {
+  if (!o.out_csv.empty() && !o.out_video.empty()) {
+    std::error_code ec;
+    const bool same = fs::weakly_canonical(o.out_csv, ec) == fs::weakly_canonical(o.out_video, ec) ||
+                      (fs::exists(o.out_csv, ec) && fs::equivalent(o.out_csv, o.out_video, ec));
+    if (same) throw UsageError("--out and --video name the same file " + o.out_video + " — give each its own");
+  }
   check_not_an_input(o.out_csv, "--out", {o.data, o.snapshot});
   check_not_an_input(o.out_video, "--video", {o.data, o.snapshot});
   if (!o.out_video.empty()) {

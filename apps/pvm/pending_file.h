@@ -1,9 +1,15 @@
 // Output files written whole or not at all. A PendingFile is written under a temporary name beside its
-// target (".partial" before the extension, which stays last so that OpenCV picks the same container)
-// and renamed over the target by commit(); if the command fails first, the destructor removes it.
-// PendingFiles collects files written under their final names (stills) to remove them the same way.
+// target (".partial.PID.N" before the extension, which stays last so that OpenCV picks the same
+// container; the process id and a counter keep two runs, or two outputs of one run, apart) and renamed
+// over the target by commit(); if the command fails first, the destructor removes it. PendingFiles
+// does the same for a set of files (stills) committed together.
 #pragma once
+#include <unistd.h>
+
+#include <atomic>
 #include <filesystem>
+#include <memory>
+#include <opencv2/videoio.hpp>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -25,8 +31,11 @@ class PendingFile {
       direct_ = true;
       return;
     }
+    static std::atomic<int> counter{0};
     const std::filesystem::path t(target_);
-    temp_ = (t.parent_path() / (t.stem().string() + ".partial" + t.extension().string())).string();
+    temp_ = (t.parent_path() / (t.stem().string() + ".partial." + std::to_string(::getpid()) + "." +
+                                std::to_string(counter++) + t.extension().string()))
+                .string();
   }
   ~PendingFile() {
     if (!temp_.empty() && !committed_ && !direct_) {
@@ -46,6 +55,21 @@ class PendingFile {
     if (ec) throw UsageError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
     committed_ = true;
   }
+  // commit() for a video that cv::VideoWriter wrote (and released): the writer reports no errors, so a
+  // full disk or a file-size limit left a truncated file that no player opens. The file is read back
+  // first; one that does not open, or holds fewer frames than were written, is an error.
+  void commit_video(long frames_written) {
+    if (temp_.empty() || committed_) return;
+    if (!direct_) {
+      cv::VideoCapture cap(temp_, cv::CAP_FFMPEG);
+      const double n = cap.isOpened() ? cap.get(cv::CAP_PROP_FRAME_COUNT) : -1;
+      if (!cap.isOpened() || (n > 0 && n < static_cast<double>(frames_written)))
+        throw DataError("cannot write the video " + target_ + ": the file written cannot be read back" +
+                        (cap.isOpened() ? " whole" : "") + " (is the disk full, or a file-size limit set?) — " +
+                        "free some space or choose another path");
+    }
+    commit();
+  }
 
  private:
   std::string target_, temp_;
@@ -55,17 +79,17 @@ class PendingFile {
 
 class PendingFiles {
  public:
-  ~PendingFiles() {
-    if (committed_) return;
-    std::error_code ec;
-    for (const auto& f : files_) std::filesystem::remove(f, ec);
+  // A file to write: returns the temporary path to write it under.
+  const std::string& add(std::string target) {
+    files_.push_back(std::make_unique<PendingFile>(std::move(target)));
+    return files_.back()->path();
   }
-  void add(std::string file) { files_.push_back(std::move(file)); }
-  void commit() { committed_ = true; }
+  void commit() {
+    for (auto& f : files_) f->commit();
+  }
 
  private:
-  std::vector<std::string> files_;
-  bool committed_ = false;
+  std::vector<std::unique_ptr<PendingFile>> files_;
 };
 
 }  // namespace pvm

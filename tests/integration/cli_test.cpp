@@ -10,6 +10,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -37,6 +38,13 @@ Result pvm(const std::string& args) {
   Result r;
   r.code = run_command(kPvm + " " + args, r.out);
   return r;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
 }
 
 // A folder of PNG frames with a moving square: real decoding, made by the test.
@@ -438,6 +446,38 @@ TEST(CliBadInput, DiskFullWhileWritingSnapshotLeavesNoPartialFile) {
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
+// A video cut short by a full disk (here a file-size limit) was committed with exit 0 (OpenCV's writer
+// reports no errors): it is read back first. Two outputs of one name are refused; stills that a failed
+// render had written over a user's files of the same names removed them.
+TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
+  const std::string frames = make_frames("video_full_frames", 40);
+  const std::string dir = temp_dir("video_full");
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                " --steps 5 --out " + dir + "/t").code, 0);
+  for (const std::string cmd : {"render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir +
+                                    "/r.mp4",
+                                "track --snapshot " + dir + "/t/final.pvm --data " + frames + " --video " + dir +
+                                    "/v.mp4"}) {
+    Result r;
+    r.code = run_command("bash -c 'ulimit -f 4; exec " + kPvm + " " + cmd + "'", r.out);  // 4 KiB
+    expect_clean_failure(r, "cannot be read back");
+  }
+  EXPECT_FALSE(fs::exists(dir + "/r.mp4"));
+  EXPECT_FALSE(fs::exists(dir + "/v.mp4"));
+  for (auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos) << e.path();
+  Result r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/same.mp4 --video " +
+                 dir + "/same.mp4");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--out and --video name the same file"), std::string::npos) << r.out;
+  std::ofstream(dir + "/keep_000000.png") << "precious";
+  std::ofstream(frames + "/f0003.png", std::ios::trunc) << "damaged";
+  r = pvm("render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/keep.mp4 --png-every 1");
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_EQ(slurp(dir + "/keep_000000.png"), "precious");
+  EXPECT_FALSE(fs::exists(dir + "/keep_000001.png"));
+}
+
 // pvm track writes its boxes and video whole or not at all: a frame that fails to decode part way leaves
 // neither (it left a few rows and a short video); SIGINT (how a camera run ends) keeps what was tracked.
 TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
@@ -464,8 +504,12 @@ TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
     _exit(127);
   }
   // The partial file exists once the handlers are in place.
-  for (int i = 0; i < 1200 && !fs::exists(dir + "/s.partial.csv"); ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  auto partial = [&] {
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().filename().string().rfind("s.partial.", 0) == 0) return true;
+    return false;
+  };
+  for (int i = 0; i < 1200 && !partial(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   kill(pid, SIGINT);
   int status = 0;
@@ -476,7 +520,7 @@ TEST(CliBadInput, TrackOutputsAreWholeOrAbsent) {
   std::string header;
   std::getline(csv, header);
   EXPECT_EQ(header, "frame,x,y,w,h,score");
-  EXPECT_FALSE(fs::exists(dir + "/s.partial.csv"));
+  EXPECT_FALSE(partial());
   // An output that is a symbolic link is written through it (renaming over it replaced the link, and a
   // device such as /dev/null with a plain file); an output that is an input is refused.
   std::ofstream(dir + "/real.csv") << "x";
