@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include <malloc.h>
 #include <unistd.h>
 
 #include <fmt/format.h>
@@ -97,7 +98,12 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   if (o.models.empty()) o.models.push_back("paper_green_ball");
   std::vector<ModelSpec> specs;
   for (const auto& m : o.models) {
-    ModelSpec s = load_spec(resolve_model(m, exe_dir));
+    const std::string path = resolve_model(m, exe_dir);
+    std::error_code ec;
+    if (!o.json_out.empty() && fs::exists(o.json_out, ec) && fs::equivalent(o.json_out, path, ec))
+      throw UsageError("--json " + o.json_out + " is the model spec --model " + m +
+                       " reads, which the results would replace — choose another file");
+    ModelSpec s = load_spec(path);
     if (o.hidden_given) {
       s.hidden_block_size = o.hidden;
       try {
@@ -146,6 +152,9 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     std::map<int, double> learn_rate, frozen_rate, learn_frac, frozen_frac;
     int64_t full_state = 0, peak_full = 0, base_full = 0, infer_state = 0, peak_infer = 0, base_infer = 0;
     for (int t : o.threads) {
+      // Memory freed by the networks before this one goes back to the system first: a network built on
+      // heap pages still resident from the last one added nothing to the RSS (0.0 MB for a second model).
+      malloc_trim(0);
       base_full = current_rss_bytes();
       const bool reset = reset_peak_rss();
       PairedSpeed L, F, I;
@@ -165,6 +174,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         F = measure_paired(net, read, o.repeats, o.seconds);
       }
       if (!o.no_inference) {
+        malloc_trim(0);
         base_infer = current_rss_bytes();
         const bool r2 = reset_peak_rss();
         Network net(spec, 1, t, NetworkOptions{.inference_only = true});

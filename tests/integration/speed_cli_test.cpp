@@ -2,6 +2,7 @@
 // and with the byte formula) and its bad-input cases.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <tuple>
 
@@ -12,6 +13,7 @@
 using pvm::test::run_command;
 using pvm::test::source_path;
 using pvm::test::temp_dir;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -124,6 +126,23 @@ TEST(SpeedCli, PhasesOfAVisitTileIt) {
   }
 }
 
+// Every model's memory figure is its own: the second of two models once reused the first one's freed
+// heap pages and was said to add 0.0 MB (0.25x its state).
+TEST(SpeedCli, EveryModelsPeakRssCoversItsState) {
+  const std::string dir = temp_dir("speed_cli_two");
+  std::string out;
+  ASSERT_EQ(pvm("bench-speed --model small --model tiny --model tiny --threads 1 --seconds 0.02 --repeats 1 "
+                "--no-inference --json " + dir + "/s.json", out), 0) << out;
+  std::ifstream f(dir + "/s.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  ASSERT_EQ(j["models"].size(), 3u);
+  for (const auto& m : j["models"]) {
+    const double ratio = m["peak_rss_added_bytes"].get<double>() / m["state_bytes"].get<double>();
+    EXPECT_GT(ratio, 0.9) << m["model"] << ": " << out;
+    EXPECT_LT(ratio, 1.5) << m["model"] << ": " << out;
+  }
+}
+
 TEST(SpeedCli, BadInputIsAOneLineError) {
   std::string out;
   EXPECT_NE(pvm("bench-speed --model no_such_model_xyz", out), 0);
@@ -153,6 +172,13 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_EQ(pvm("bench-speed --model tiny --hidden 100000", out), 2);
   EXPECT_NE(out.find("hidden size of 10000000000 values, larger than the layer-0 signal"), std::string::npos) << out;
   EXPECT_EQ(out.find("internal error"), std::string::npos) << out;
+  // A --json that is the --model spec would replace it with the results.
+  const std::string own = temp_dir("speed_cli_own");
+  fs::copy_file(source_path("model_zoo/tiny.json"), own + "/mine.json");
+  EXPECT_EQ(pvm("bench-speed --model " + own + "/mine.json --json " + own + "/mine.json", out), 2);
+  EXPECT_NE(out.find("is the model spec --model"), std::string::npos) << out;
+  std::ifstream spec(own + "/mine.json");
+  EXPECT_EQ(nlohmann::json::parse(spec).value("preset", ""), "paper");
   // An unwritable --json fails before the measurement, and leaves nothing behind.
   const std::string dir = temp_dir("speed_cli_bad_json");
   { std::ofstream(dir + "/file") << "x"; }
