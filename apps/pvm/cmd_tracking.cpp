@@ -482,9 +482,19 @@ static void check_track_options(const TrackOptions& o) {
                      ": give a number of frames >= 1 (0, or leaving it out, means all)");
 }
 
+// As pvm bench warns: a readout never taught finds "the target" in every frame, at one place.
+static void warn_if_readout_untrained(const PvmTracker& tracker, const std::string& snapshot) {
+  if (tracker.readout_untrained())
+    std::fprintf(stderr,
+                 "pvm track: warning: %s was never trained with --supervised — its readout is untrained, so its "
+                 "boxes mean nothing (train it with `pvm train --supervised`, or prime it with --prime)\n",
+                 snapshot.c_str());
+}
+
 int cmd_track(const TrackOptions& o) {
   check_track_options(o);
   PvmTracker tracker(o.snapshot, o.settle, o.threads);
+  warn_if_readout_untrained(tracker, o.snapshot);
   return track_loop(o, tracker, nullptr);
 }
 
@@ -494,6 +504,7 @@ int cmd_track_served(const TrackOptions& o, ServeOptions so) {
   check_track_options(o);
   const bool generated = prepare_serve_options(so);
   PvmTracker tracker(o.snapshot, o.settle, o.threads);
+  warn_if_readout_untrained(tracker, o.snapshot);
   Controller ctl;
   ctl.set_tracking(true);
   std::unique_ptr<ConsoleServer> console;

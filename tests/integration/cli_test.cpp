@@ -470,6 +470,10 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
                  dir + "/same.mp4");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--out and --video name the same file"), std::string::npos) << r.out;
+  // A snapshot whose readout was never taught tracks nothing: said, as pvm bench says it.
+  r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/b.csv");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("was never trained with --supervised"), std::string::npos) << r.out;
   std::ofstream(dir + "/keep_000000.png") << "precious";
   std::ofstream(frames + "/f0003.png", std::ios::trunc) << "damaged";
   r = pvm("render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/keep.mp4 --png-every 1");
