@@ -328,7 +328,18 @@ int run_train(const TrainOptions& opt) {
     if (stop.signal() != 0) break;
     // The reference presents frame 0 in steps 0 and 1 (QUIRK, §3.4): compat_first_frame_duplicate.
     if (!(repeat_next && frame)) {
-      frame = frames.next();
+      try {
+        frame = frames.next();
+      } catch (const DataError& e) {
+        // A frame that cannot be read part way (frames streamed from disk are decoded as they are
+        // played, so a damaged one is found hours in; a video moved away): the run so far is kept.
+        if (tty) std::fprintf(stderr, "\n");
+        const std::string kept = snapshot("final.pvm");
+        throw DataError(fmt::format("{} — training stopped at step {}, which {} holds: fix or replace the data, "
+                                    "then continue with --resume {} --data ... (its frames then start from the "
+                                    "first)",
+                                    e.what(), static_cast<long long>(n), kept, kept));
+      }
       ++delivered;
     }
     repeat_next = n == 0 && spec.compat_first_frame_duplicate;

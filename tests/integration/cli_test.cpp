@@ -380,6 +380,23 @@ TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
   expect_clean_failure(r, "camera:97");
 }
 
+// Frames streamed from disk (too many to cache) are decoded as they are played: a damaged one found part
+// way stops the run with the file named, and final.pvm keeps the steps before it (they were lost).
+TEST(CliBadInput, DamagedFrameFoundPartWayKeepsTheRunSoFar) {
+  const std::string frames = make_frames("damaged_late", 12);
+  std::ofstream(frames + "/f0005.png", std::ios::trunc) << "damaged";
+  const std::string dir = temp_dir("damaged_late_out");
+  Result r;
+  r.code = run_command("PVM_FRAME_CACHE_MIB=0 " + kPvm + " train --model " + source_path("model_zoo/tiny.json") +
+                           " --data " + frames + " --steps 50 --no-progress --out " + dir + "/o",
+                       r.out);
+  expect_clean_failure(r, "f0005.png");
+  EXPECT_NE(r.out.find("training stopped at step 5"), std::string::npos) << r.out;
+  const Result info = pvm("info --json " + dir + "/o/final.pvm");
+  ASSERT_EQ(info.code, 0) << info.out;
+  EXPECT_EQ(nlohmann::json::parse(info.out).value("step", -1), 5);
+}
+
 // A label or other text file given as --data is refused (FFmpeg drew .txt files as video, and pvm
 // trained on pictures of the text); hidden files in a frame folder are not frames (a macOS "._" file
 // stopped training, a hidden thumbnail was played as a frame).
