@@ -125,7 +125,13 @@ int run_train(const TrainOptions& opt) {
 
   std::unique_ptr<Network> net;
   nlohmann::json run = nlohmann::json::object();
-  std::vector<std::string> data = opt.data;
+  // Data paths are kept absolute in snapshots, so that a run resumes from any folder (camera:N as given).
+  std::vector<std::string> data;
+  for (const std::string& p : opt.data) {
+    std::error_code ec;
+    const fs::path abs = p.rfind("camera:", 0) == 0 ? fs::path(p) : fs::absolute(p, ec);
+    data.push_back(ec ? p : abs.lexically_normal().string());
+  }
   if (!opt.resume_path.empty()) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
     net = std::move(ln.net);
@@ -154,8 +160,10 @@ int run_train(const TrainOptions& opt) {
   std::unique_ptr<Feed> feed;
   nlohmann::json fingerprint;
   // Where the snapshot's run stopped in its data: continued only on the same list of the same data.
+  // (Snapshots before absolute paths hold the paths as typed.)
   bool continue_position = !opt.resume_path.empty() && run.contains("frames_delivered") &&
-                           run.value("data", nlohmann::json()) == nlohmann::json(data);
+                           (run.value("data", nlohmann::json()) == nlohmann::json(data) ||
+                            (!opt.data.empty() && run.value("data", nlohmann::json()) == nlohmann::json(opt.data)));
   if (!opt.resume_path.empty() && !continue_position && run.contains("frames_delivered") && !opt.data.empty())
     std::fprintf(stderr, "pvm train: --data differs from the snapshot's data list; its frames start from the first\n");
   try {
@@ -167,6 +175,9 @@ int run_train(const TrainOptions& opt) {
       // Labeled datasets are read as frames and labels only with --supervised, which is not remembered.
       if (!opt.supervised && run.value("supervised", false))
         throw DataError(std::string(e.what()) + " (the snapshot's run was supervised: give --supervised to continue it)");
+      if (opt.data.empty())
+        throw DataError(std::string(e.what()) + " (a data path recorded in " + opt.resume_path +
+                        ": give --data to say where the data is now)");
       throw;
     }
     fingerprint = data_fingerprint(data, feed->frames_per_cycle(), opt.out_dir);

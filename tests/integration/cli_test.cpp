@@ -380,6 +380,28 @@ TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
   expect_clean_failure(r, "camera:97");
 }
 
+// A run started with a relative --data resumes from any folder: snapshots keep the data paths absolute
+// (the relative path was looked up from the new folder, naming a path the user never typed there).
+TEST(Cli, ResumeFromAnotherFolderFindsTheData) {
+  const std::string frames = make_frames("relative_data", 10);
+  const fs::path parent = fs::path(frames).parent_path();
+  const std::string name = fs::path(frames).filename().string();
+  const std::string dir = temp_dir("relative_data_out");
+  Result r;
+  r.code = run_command("cd " + parent.string() + " && " + kPvm + " train --model " +
+                           source_path("model_zoo/tiny.json") + " --data " + name + " --steps 10 --threads 1 --out " +
+                           dir + "/a",
+                       r.out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r.code = run_command("cd / && " + kPvm + " train --resume " + dir + "/a/final.pvm --steps 10 --threads 1 --out " +
+                           dir + "/b",
+                       r.out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                " --steps 20 --threads 1 --out " + dir + "/c").code, 0);
+  EXPECT_EQ(state_hash(dir + "/b/final.pvm"), state_hash(dir + "/c/final.pvm"));
+}
+
 // Frames streamed from disk (too many to cache) are decoded as they are played: a damaged one found part
 // way stops the run with the file named, and final.pvm keeps the steps before it (they were lost).
 TEST(CliBadInput, DamagedFrameFoundPartWayKeepsTheRunSoFar) {
