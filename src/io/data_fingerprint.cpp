@@ -86,13 +86,25 @@ nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude) {
   std::vector<std::pair<std::string, uint64_t>> files;
   std::error_code ec;
   const fs::path base = fs::weakly_canonical(dir, ec);
+  // The run's output folder inside the data folder is left out (other runs' results there do not
+  // change the frames); when the data is inside the output folder (--out . or the data folder itself)
+  // only the run's own files are, which the name rule below covers.
+  const bool skip_exclude = exclude.empty() || under(base, exclude);
   fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec), end;
   for (; !ec && it != end; it.increment(ec)) {
     const fs::directory_entry& e = *it;
     std::error_code fe;
+    if (e.is_directory(fe) && e.path().filename().string()[0] == '.') {
+      it.disable_recursion_pending();  // hidden folders (staging folders of pvm's own outputs)
+      continue;
+    }
     if (!e.is_regular_file(fe) || !is_data_file(e.path())) continue;
+    // Logs and stage records of training runs, and hidden files (staging folders, "._" files), are not
+    // data.
+    const std::string name = e.path().filename().string();
+    if (name == "train_log.csv" || name == "stage.json" || name[0] == '.') continue;
     const fs::path canon = fs::weakly_canonical(e.path(), fe);
-    if (!exclude.empty() && under(canon, exclude)) continue;
+    if (!skip_exclude && under(canon, exclude)) continue;
     const uint64_t size = e.file_size(fe);
     files.emplace_back(fs::relative(canon, base, fe).generic_string(), fe ? 0 : size);
   }

@@ -82,10 +82,13 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
   fs::create_directories(frames + "/run");
   write_bytes(frames + "/run/train_log.csv", 1000, 'l');
   write_bytes(frames + "/run/final.pvm", 1000, 'p');
+  write_bytes(frames + "/run/results.csv", 1000, 'r');
   write_bytes(frames + "/notes.md", 10, 'n');
   EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths), "");
-  // Without that exclusion the log counts (a .csv may be a label file).
+  // Without that exclusion the other .csv counts (it may be a label file); a training log never does.
   EXPECT_NE(data_fingerprint_change(before, data_fingerprint(paths, 4), paths), "");
+  fs::remove(frames + "/run/results.csv");
+  EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 4), paths), "");
 
   write_bytes(frames + "/9.png", 50, 'y');
   std::string why = data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths);
@@ -98,6 +101,20 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
   EXPECT_NE(why.find("files were renamed or replaced"), std::string::npos) << why;
   fs::rename(frames + "/3b.png", frames + "/3.png");
   EXPECT_EQ(data_fingerprint_change(before, data_fingerprint(paths, 4, frames + "/run"), paths), "");
+
+  // The run's --out is the data folder itself (or above it): every frame still counts (none did, so a
+  // frame removed and another added went unnoticed), the run's own files and hidden ones do not.
+  const auto inside = data_fingerprint(paths, 4, frames);
+  EXPECT_EQ(inside["entries"][0]["files"], 5);
+  write_bytes(frames + "/train_log.csv", 10, 'l');
+  write_bytes(frames + "/._0.png", 10, 'm');
+  fs::create_directories(frames + "/.pvm-bench-partial");
+  write_bytes(frames + "/.pvm-bench-partial/a.png", 10, 'm');
+  EXPECT_EQ(data_fingerprint_change(inside, data_fingerprint(paths, 4, dir), paths), "");
+  fs::remove(frames + "/2.png");
+  write_bytes(frames + "/7.png", 102, 'x');
+  why = data_fingerprint_change(inside, data_fingerprint(paths, 4, frames), paths);
+  EXPECT_NE(why.find("files were renamed or replaced"), std::string::npos) << why;
 
   // A folder where a file was.
   fs::remove_all(frames);
