@@ -2,6 +2,7 @@
 #include "pvm/trainer.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -44,6 +45,35 @@ void ensure_writable_dir(const std::string& dir) {
   ::close(fd);
   ::unlink(probe.c_str());
 }
+
+// One run at a time in an output folder: two runs into one --out wrote over each other's snapshots and
+// ran their logs together. An flock on OUT/.pvm-train.lock, held for the run, removed at its end.
+class OutLock {
+ public:
+  explicit OutLock(const std::string& dir) : path_((fs::path(dir) / ".pvm-train.lock").string()) {
+    fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) return;  // unwritable folders are reported by ensure_writable_dir
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      ::close(fd_);
+      fd_ = -1;
+      throw UsageError("another pvm train is writing into '" + dir +
+                       "' — wait for it to finish, or choose another --out");
+    }
+  }
+  ~OutLock() { release(); }
+  OutLock(const OutLock&) = delete;
+  OutLock& operator=(const OutLock&) = delete;
+  void release() {
+    if (fd_ < 0) return;
+    ::unlink(path_.c_str());
+    ::close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+};
 
 std::string fmt_duration(double s) {
   if (!(s >= 0) || s > 1e8) return "--";
@@ -155,6 +185,7 @@ int run_train(const TrainOptions& opt) {
   std::error_code exists_ec;
   const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);
+  OutLock out_lock(opt.out_dir);
 
   const ModelSpec& spec = net->spec();
   std::unique_ptr<Feed> feed;
@@ -198,6 +229,7 @@ int run_train(const TrainOptions& opt) {
     // The output folder was made (and checked) first, so that a bad --out fails before the data is read;
     // bad data then leaves nothing behind.
     std::error_code ec;
+    out_lock.release();
     if (!out_existed && fs::is_empty(opt.out_dir, ec)) fs::remove(opt.out_dir, ec);
     throw;
   }
@@ -252,18 +284,25 @@ int run_train(const TrainOptions& opt) {
 
   const int nl = static_cast<int>(net->topology().layers.size());
   const fs::path csv_path = fs::path(opt.out_dir) / "train_log.csv";
+  std::string header = "step,steps_per_s";
+  for (int l = 0; l < nl; ++l) header += ",lr_L" + std::to_string(l);
+  header += ",readout_lr";
+  for (int l = 0; l < nl; ++l) header += ",pred_err_L" + std::to_string(l);
+  for (int l = 0; l < nl; ++l) header += ",persist_err_L" + std::to_string(l);
+  for (int l = 0; l < nl; ++l) header += ",readout_err_L" + std::to_string(l);
   const bool append = !opt.resume_path.empty() && fs::exists(csv_path);
+  if (append) {
+    // A resumed run's rows go on its own log: one with other columns is another model's.
+    std::ifstream in(csv_path);
+    std::string first;
+    std::getline(in, first);
+    if (first != header)
+      throw UsageError(csv_path.string() + " is the log of another model (its columns are not this run's) — resume "
+                       "into another --out, or move that log away");
+  }
   std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);
   if (!csv) throw UsageError("cannot write " + csv_path.string() + " — choose a writable --out");
-  if (!append) {
-    csv << "step,steps_per_s";
-    for (int l = 0; l < nl; ++l) csv << ",lr_L" << l;
-    csv << ",readout_lr";
-    for (int l = 0; l < nl; ++l) csv << ",pred_err_L" << l;
-    for (int l = 0; l < nl; ++l) csv << ",persist_err_L" << l;
-    for (int l = 0; l < nl; ++l) csv << ",readout_err_L" << l;
-    csv << "\n";
-  }
+  if (!append) csv << header << "\n";
 
   auto run_meta = [&] {
     nlohmann::json r = run;

@@ -380,6 +380,41 @@ TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
   expect_clean_failure(r, "camera:97");
 }
 
+// One training run at a time in an output folder (two wrote over each other's snapshots and ran their
+// logs together, both exit 0); a run resumed into a folder whose log has other columns (another
+// model's) is refused instead of appending rows of another width.
+TEST(CliBadInput, OneRunAtATimeInAnOutputFolderAndLogsOfOneModel) {
+  const std::string frames = make_frames("lock_frames", 10);
+  const std::string dir = temp_dir("lock_out");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string log = dir + "/bg.txt";
+    if (!std::freopen(log.c_str(), "a", stdout) || !std::freopen(log.c_str(), "a", stderr)) _exit(126);
+    execl(kPvm.c_str(), kPvm.c_str(), "train", "--model", source_path("model_zoo/small.json").c_str(), "--data",
+          frames.c_str(), "--steps", "100000000", "--no-progress", "--out", (dir + "/a").c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 1200 && !fs::exists(dir + "/a/train_log.csv"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " +
+                 dir + "/a");
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("another pvm train is writing into"), std::string::npos) << r.out;
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 130) << slurp(dir + "/bg.txt");
+  EXPECT_FALSE(fs::exists(dir + "/a/.pvm-train.lock"));
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 5 --out " +
+                dir + "/t").code, 0);
+  const std::string log_before = slurp(dir + "/t/train_log.csv");
+  r = pvm("train --resume " + dir + "/a/final.pvm --steps 5 --out " + dir + "/t");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is the log of another model"), std::string::npos) << r.out;
+  EXPECT_EQ(slurp(dir + "/t/train_log.csv"), log_before);
+}
+
 // A run started with a relative --data resumes from any folder: snapshots keep the data paths absolute
 // (the relative path was looked up from the new folder, naming a path the user never typed there).
 TEST(Cli, ResumeFromAnotherFolderFindsTheData) {
