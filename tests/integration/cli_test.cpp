@@ -544,6 +544,14 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
                  dir + "/same.mp4");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--out and --video name the same file"), std::string::npos) << r.out;
+  // Boxes written where the data's labels go (FOLDER.csv beside a folder, boxes.csv in it) broke that
+  // data for data check, bench and --supervised.
+  for (const std::string label : {frames + ".csv", frames + "/boxes.csv"}) {
+    r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + label);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("is where the labels of"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(label));
+  }
   // A snapshot whose readout was never taught tracks nothing: said, as pvm bench says it.
   r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/b.csv");
   EXPECT_EQ(r.code, 0) << r.out;
