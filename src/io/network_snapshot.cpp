@@ -175,6 +175,16 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
   };
   if (!m.is_object() || m.value("kind", "") != "pvm-network" || !m.contains("spec") || !m.contains("step"))
     throw bad("the metadata does not describe a pvm network");
+  // Whole numbers in range, named as the file has them (a 1e30 step was shown as its conversion).
+  const auto text = [](const nlohmann::json& v) {
+    return v.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  };
+  if (!m["step"].is_number_integer() ||
+      (m["step"].is_number_unsigned() && m["step"].get<uint64_t>() > static_cast<uint64_t>(kMaxSnapshotStep)))
+    throw bad("step = " + text(m["step"]) + " is out of range");
+  if (!m.contains("seed") || !m["seed"].is_number_unsigned())
+    throw bad("seed = " + (m.contains("seed") ? text(m["seed"]) : std::string("(none)")) +
+              " is not a whole number >= 0");
   ModelSpec spec;
   try {
     spec = parse_spec(m["spec"], path + " (embedded model spec)");
@@ -259,6 +269,24 @@ LoadedNetwork load_network(const std::string& path, int threads, NetworkOptions 
     throw bad("the state hash in the metadata does not match the tensors");
   if (old_layout && layout == kSplitParamLayout) import_split_params(*out.net, old_src);
   else if (old_layout) import_old_params(*out.net, old_src, layout == kLegacyParamLayout);
+  // Weights that are not finite (a run that diverged and was saved, a hand-made file) would fail only
+  // at the first step, blamed on the learning rates.
+  {
+    const std::vector<float>& p = *tensor_target(*out.net, 0);
+    size_t bad_at = p.size();
+    for (size_t i = 0; i < p.size() && bad_at == p.size(); i += 4096) {
+      const size_t e = std::min(p.size(), i + 4096);
+      bool ok = true;
+      for (size_t k = i; k < e; ++k) ok &= std::isfinite(p[k]);
+      if (!ok)
+        for (size_t k = i; k < e && bad_at == p.size(); ++k)
+          if (!std::isfinite(p[k])) bad_at = k;
+    }
+    if (bad_at != p.size())
+      throw SnapshotError(path + ": its weights hold a non-finite value (NaN or infinity, parameter " +
+                          std::to_string(bad_at) +
+                          ") — the run it was saved from diverged, or the file was edited; use an earlier snapshot");
+  }
   out.meta = m;
   out.run = m.value("run", nlohmann::json::object());
   // What `pvm train --resume` reads of the run: the data list and where in it training was.

@@ -364,7 +364,14 @@ TEST(FrameErrors, VideoWithoutDecodableFrames) {
 
   std::string json = dir + "/spec.json";
   write_file(json, "{\"not\": \"a video\"}");
-  expect_data_error([&] { pvm::open_frame_source(json); }, {json, "contains no decodable frames"});
+  expect_data_error([&] { pvm::open_frame_source(json); }, {json, "is a text file (.json), not a video"});
+  // FFmpeg would draw a .txt file as a video of its text.
+  std::string txt = dir + "/gt.TXT";
+  write_file(txt, std::string(2000, 'a'));
+  expect_data_error([&] { pvm::open_frame_source(txt); }, {txt, "is a text file (.txt)"});
+  std::string other = dir + "/notes.bin";
+  write_file(other, "{\"not\": \"a video\"}");
+  expect_data_error([&] { pvm::open_frame_source(other); }, {other, "contains no decodable frames"});
 
   std::string bad_png = dir + "/bad.png";
   write_file(bad_png, "not a png");

@@ -2,6 +2,8 @@
 // a different thread count after the load), wrong-model detection, and the committed v1 fixture.
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -334,6 +336,10 @@ TEST(NetworkSnapshot, OutOfRangeMetadataIsRefused) {
   const Case cases[] = {
       {"/step", -5, "step = -5 is out of range"},
       {"/step", int64_t{9223372036854775807}, "step = 9223372036854775807 is out of range"},
+      {"/step", 1e30, "step = 1e+30 is out of range"},  // once shown as its conversion to int64
+      {"/step", uint64_t{18446744073709551615ull}, "step = 18446744073709551615 is out of range"},
+      {"/seed", -1, "seed = -1 is not a whole number >= 0"},  // once read as 18446744073709551615
+      {"/seed", 2.5, "seed = 2.5 is not a whole number >= 0"},
       {"/learning/readout_lr", -1.0, "readout learning rate is negative"},
       {"/learning/layer_lr/0", -0.5, "a layer learning rate is negative"},
       {"/run", "x", "'run' section is not an object"},
@@ -363,6 +369,25 @@ TEST(NetworkSnapshot, OutOfRangeMetadataIsRefused) {
       } catch (const SnapshotError& e) {
         EXPECT_NE(std::string(e.what()).find(k.part), std::string::npos) << e.what();
       }
+    }
+  }
+}
+
+// Weights that are not finite are refused on load, naming the snapshot (they failed at the first step,
+// blamed on the learning rates, and `pvm info` showed nothing wrong).
+TEST(NetworkSnapshot, NonFiniteWeightsAreRefused) {
+  const std::string dir = test::temp_dir("netsnap_nan");
+  Network net(tiny(), 1, 1);
+  run(net, 0, 3);
+  net.params()[10] = std::numeric_limits<float>::quiet_NaN();  // a weight (momenta are not loaded inference-only)
+  save_network(dir + "/a.pvm", net);
+  for (bool inference_only : {false, true}) {
+    try {
+      load_network(dir + "/a.pvm", 1, NetworkOptions{.inference_only = inference_only});
+      ADD_FAILURE() << "loaded non-finite weights";
+    } catch (const SnapshotError& e) {
+      EXPECT_NE(std::string(e.what()).find("a.pvm: its weights hold a non-finite value"), std::string::npos)
+          << e.what();
     }
   }
 }
