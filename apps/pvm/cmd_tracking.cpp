@@ -454,24 +454,15 @@ static void check_not_an_input(const std::string& out, const std::string& option
 // there would be read as the data's labels, which track's columns (a score) are not, and pvm data
 // check, bench and --supervised then fail on that data.
 static void check_not_a_label_file(const TrackOptions& o) {
-  if (o.out_csv.empty() || o.data.rfind("camera:", 0) == 0) return;
+  if (o.out_csv.empty()) return;
   std::error_code ec;
-  const fs::path data = fs::weakly_canonical(o.data, ec);
   const fs::path out = fs::weakly_canonical(o.out_csv, ec);
   if (ec) return;
-  const fs::path stem_csv = data.parent_path() / (data.filename().string() + ".csv");
-  const bool folder = fs::is_directory(data, ec);
-  std::vector<fs::path> names;
-  if (folder) {
-    names = {stem_csv, data / "boxes.csv"};
-  } else {
-    names = {data.parent_path() / (data.stem().string() + ".csv"), data.parent_path() / "boxes.csv"};
-  }
-  for (const auto& n : names)
-    if (out == n)
+  for (const std::string& n : label_files_for(o.data))
+    if (out == fs::path(n))
       throw UsageError("--out " + o.out_csv + " is where the labels of " + o.data +
                        " go (docs/datasets.md), so pvm data check, bench and --supervised would read the boxes as its "
-                       "labels — choose another name, e.g. " + (n.stem().string() + ".track.csv"));
+                       "labels — choose another name, e.g. " + (fs::path(n).stem().string() + ".track.csv"));
 }
 
 static void check_track_options(const TrackOptions& o) {

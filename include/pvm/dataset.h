@@ -30,6 +30,11 @@ struct Sequence {
 // sub-folders are sequences (a dataset). Throws DataError naming the file and line on malformed
 // labels, a frame/label count mismatch, or a path that holds no sequence. Never pads or truncates.
 std::vector<Sequence> load_sequences(const std::string& path);
+// The files load_sequences would read as the labels of a video or an image folder given directly
+// (docs/datasets.md): VIDEO_STEM.csv beside a video, and boxes.csv beside it when no other video or
+// image shares its folder; FOLDER/boxes.csv and FOLDER.csv beside an image folder. Whether they exist
+// or not; empty for anything else.
+std::vector<std::string> label_files_for(const std::string& data);
 
 // Plays one sequence's frames in order at native size (BGR uint8).
 class SequenceFrames {

@@ -483,3 +483,23 @@ std::vector<Draft> scan_sequences(const std::string& path, std::vector<DataIssue
 }
 
 }  // namespace pvm::dataset_detail
+
+namespace pvm {
+
+std::vector<std::string> label_files_for(const std::string& data) {
+  using namespace dataset_detail;
+  std::error_code ec;
+  const fs::path p = fs::weakly_canonical(data, ec);
+  if (ec) return {};
+  if (fs::is_directory(p, ec))
+    return {(p / "boxes.csv").string(), (p.parent_path() / (p.filename().string() + ".csv")).string()};
+  if (!is_video_name(p)) return {};
+  std::vector<std::string> out = {(p.parent_path() / (p.stem().string() + ".csv")).string()};
+  bool alone = true;
+  for (const auto& q : sorted_entries(p.parent_path()))
+    if (q != p && fs::is_regular_file(q, ec) && (is_video_name(q) || is_image_name(q))) alone = false;
+  if (alone) out.push_back((p.parent_path() / "boxes.csv").string());
+  return out;
+}
+
+}  // namespace pvm

@@ -185,10 +185,10 @@ TEST(TrackingCli, BenchWritesReportAndTrackWritesBoxesAndVideo) {
     ++n;
   }
   vw.release();
-  r = pvm_cmd("track --snapshot " + dir + "/t/final.pvm --data " + dir + "/clip.avi --out " + dir + "/boxes.csv --video " +
+  r = pvm_cmd("track --snapshot " + dir + "/t/final.pvm --data " + dir + "/clip.avi --out " + dir + "/track.csv --video " +
               dir + "/track.mp4");
   ASSERT_EQ(r.code, 0) << r.out;
-  std::ifstream boxes(dir + "/boxes.csv");
+  std::ifstream boxes(dir + "/track.csv");
   int lines = 0;
   for (std::string line; std::getline(boxes, line);) ++lines;
   EXPECT_EQ(lines, n + 1);

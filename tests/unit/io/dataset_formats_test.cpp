@@ -615,3 +615,20 @@ TEST(DatasetFrames, UnreadableFrameIsNamed) {
     EXPECT_NE(std::string(e.what()).find((dir / "img" / "0002.jpg").string()), std::string::npos) << e.what();
   }
 }
+
+// Where the labels of a video or an image folder go (what pvm track refuses as --out).
+TEST(DatasetFormats, LabelFilesForAVideoOrAFolder) {
+  const std::string dir = pvm::test::temp_dir("label_files_for");
+  const std::string canon = fs::weakly_canonical(dir).string();
+  std::ofstream(dir + "/walk.avi") << "x";
+  EXPECT_EQ(pvm::label_files_for(dir + "/walk.avi"),
+            (std::vector<std::string>{canon + "/walk.csv", canon + "/boxes.csv"}));
+  std::ofstream(dir + "/run.mp4") << "x";  // not alone: boxes.csv labels no video
+  EXPECT_EQ(pvm::label_files_for(dir + "/walk.avi"), (std::vector<std::string>{canon + "/walk.csv"}));
+  fs::create_directories(dir + "/desk");
+  EXPECT_EQ(pvm::label_files_for(dir + "/desk"),
+            (std::vector<std::string>{canon + "/desk/boxes.csv", canon + "/desk.csv"}));
+  std::ofstream(dir + "/notes.md") << "x";
+  EXPECT_TRUE(pvm::label_files_for(dir + "/notes.md").empty());
+  EXPECT_TRUE(pvm::label_files_for("camera:0").empty());
+}
