@@ -79,7 +79,12 @@ int main(int argc, char** argv) {
   std::signal(SIGXFSZ, SIG_IGN);
   // pvm reports every failure in one line of its own; OpenCV's log lines (a camera that does not open,
   // a writer that fails) only came before it. PVM_OPENCV_LOG=1 brings them back.
-  if (!std::getenv("PVM_OPENCV_LOG")) cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  // FFmpeg's own lines ("moov atom not found", "Invalid NAL unit size") likewise: OpenCV's FFmpeg
+  // backend sets FFmpeg's log level from OPENCV_FFMPEG_LOGLEVEL when it first opens a file.
+  if (!std::getenv("PVM_OPENCV_LOG")) {
+    cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+    ::setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);  // AV_LOG_QUIET, unless the user set a level
+  }
   CLI::App app{"pvm — Predictive Vision Model: build, train and inspect PVMs (Piekniewski et al. 2016)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string(PVM_VERSION) + " (" + pvm::git_version() + ")");

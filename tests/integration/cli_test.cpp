@@ -373,6 +373,12 @@ TEST(CliBadInput, ZeroFrameVideoAndEmptyFolderAndAbsentCamera) {
   std::ofstream(dir + "/empty.avi").close();
   Result r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/empty.avi --steps 5 --out " + dir + "/o1");
   expect_clean_failure(r, "empty.avi");
+  // FFmpeg's own log lines ("moov atom not found") no longer come before pvm's one line.
+  std::ofstream(dir + "/empty.mp4").close();
+  r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/empty.mp4 --steps 5 --out " + dir + "/o4");
+  expect_clean_failure(r, "empty.mp4");
+  EXPECT_EQ(r.out.find("moov atom"), std::string::npos) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
   fs::create_directories(dir + "/nothing");
   r = pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + dir + "/nothing --steps 5 --out " + dir + "/o2");
   expect_clean_failure(r, "nothing");
