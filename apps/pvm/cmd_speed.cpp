@@ -92,9 +92,14 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     o.threads.push_back(1);
     if (cores > 1) o.threads.push_back(cores);
   }
-  for (int t : o.threads)
+  for (size_t i = 0; i < o.threads.size(); ++i) {
+    const int t = o.threads[i];
     if (t < 1 || t > kMaxThreads)
       throw UsageError(fmt::format("--threads {}: thread counts must be in 1..{}", t, kMaxThreads));
+    if (std::find(o.threads.begin(), o.threads.begin() + static_cast<std::ptrdiff_t>(i), t) !=
+        o.threads.begin() + static_cast<std::ptrdiff_t>(i))
+      throw UsageError(fmt::format("--threads: {} is given twice — list each thread count once", t));
+  }
   if (o.models.empty()) o.models.push_back("paper_green_ball");
   std::vector<ModelSpec> specs;
   for (const auto& m : o.models) {
@@ -113,6 +118,13 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       }
       s.name += fmt::format("_h{}", o.hidden * o.hidden);
     }
+    // A step runs at most one worker per unit: a row labelled with more threads would not be that.
+    const size_t units = build_topology(s).units.size();
+    for (int t : o.threads)
+      if (static_cast<size_t>(t) > units)
+        throw UsageError(fmt::format("--threads {}: {} has {} units, and a step runs at most one thread per unit — "
+                                     "give at most {}",
+                                     t, s.name, units, units));
     specs.push_back(s);
   }
 

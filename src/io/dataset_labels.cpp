@@ -130,7 +130,7 @@ const char* expected_text(LabelFormat f) {
     case LabelFormat::kOtb:
       return "4 numbers x,y,w,h (1-based, comma, tab or space separated)";
     case LabelFormat::kVot:
-      return "8 numbers x1,y1,...,x4,y4 (a polygon; any even count from 6 is a polygon of that many corners) or 4 "
+      return "8 numbers x1,y1,...,x4,y4 (a polygon; any even count from 6 is a polygon of half that many corners) or 4 "
              "numbers x,y,w,h, or NaN for an absent target";
     case LabelFormat::kTld:
       return "x1,y1,x2,y2 (an optional 5th number, a confidence, is ignored) or NaN,NaN,NaN,NaN";

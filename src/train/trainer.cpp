@@ -22,6 +22,7 @@
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/schedule.h"
+#include "pvm/snapshot_file.h"
 #include "pvm/stop_signals.h"
 #include "train/feeds.h"
 
@@ -170,6 +171,9 @@ int run_train(const TrainOptions& opt) {
     if (run.contains("data_hex")) run["data"] = decode_data_hex(run["data_hex"]);
     if (data.empty() && run.contains("data")) data = run["data"].get<std::vector<std::string>>();
   } else {
+    if (looks_like_snapshot(opt.model_path))
+      throw UsageError("--model " + opt.model_path + " is a snapshot, not a model spec — continue it with "
+                       "--resume " + opt.model_path + ", or give a model spec to start a new model");
     ModelSpec spec = load_spec(opt.model_path);
     net = std::make_unique<Network>(spec, opt.seed, opt.threads);
   }

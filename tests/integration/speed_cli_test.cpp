@@ -160,7 +160,9 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_NE(pvm("bench-speed --model tiny --seconds 0", out), 0);
   EXPECT_NE(out.find("--seconds"), std::string::npos) << out;
   // Once a hang (inf), a silent run (nan) and an abort from std::thread (100000 threads).
-  for (const char* bad : {"--seconds inf", "--seconds nan", "--threads 100000", "--repeats 100000"}) {
+  // And rows labelled with thread counts that did not run: twice the same, more than tiny's 5 units.
+  for (const char* bad : {"--seconds inf", "--seconds nan", "--threads 100000", "--repeats 100000", "--threads 1,1",
+                          "--threads 8"}) {
     EXPECT_EQ(pvm(std::string("bench-speed --model tiny ") + bad, out), 2) << bad << ": " << out;
     EXPECT_NE(out.find(std::string(bad).substr(0, std::string(bad).find(' '))), std::string::npos) << out;
   }
