@@ -612,6 +612,10 @@ TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
   };
   ASSERT_EQ(pvm_cmd("train --model " + source_path("model_zoo/tiny.json") + " --frozen --steps 10 --data " + seq +
                     "/frames --out " + dir + "/f").code, 0);
+  // A snapshot given as --model is named as one (it was "malformed JSON ... last read: 'P'").
+  Result m = pvm_cmd("train --model " + dir + "/f/final.pvm --steps 10 --data " + seq + "/frames --out " + dir + "/m");
+  EXPECT_EQ(m.code, 2) << m.out;
+  EXPECT_NE(m.out.find("is a snapshot, not a model spec — continue it with --resume"), std::string::npos) << m.out;
   Result r = pvm_cmd("train --resume " + dir + "/f/final.pvm --steps 10 --out " + dir + "/g");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("saved with learning frozen"), std::string::npos) << r.out;
