@@ -25,6 +25,7 @@
 #include <system_error>
 
 #include "pvm/errors.h"
+#include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
 
@@ -472,6 +473,8 @@ struct FrameStream::Impl {
     for (size_t k = 0; k < sources.size(); ++k) {
       SourceBase& s = *sources[k];
       for (;;) {
+        // Ctrl-C while a long video is read: nothing has been trained or written yet.
+        StopSignals::throw_if_received("while the data was being read; nothing was trained or written");
         if (caching) {
           if (!s.read(raw)) break;
           if (cached_bytes + frame_bytes > budget) {

@@ -186,6 +186,9 @@ int run_train(const TrainOptions& opt) {
                        ": --supervised teaches the readouts, and this model has none (enable_readout is 0 on every "
                        "layer) — enable a readout in the spec, or train without --supervised");
   }
+  // SIGINT / SIGTERM: while the data is read, nothing is kept (Interrupted, and the output folder is
+  // removed if this run made it); once training runs, it stops at a step boundary with final.pvm.
+  StopSignals stop;
   std::error_code exists_ec;
   const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);
@@ -334,7 +337,6 @@ int run_train(const TrainOptions& opt) {
   };
 
   const bool tty = opt.progress && ::isatty(STDERR_FILENO);
-  StopSignals stop;
   std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0), sum_ro(nl, 0.0);
   int64_t window = 0;
   std::vector<LogRow> rows;

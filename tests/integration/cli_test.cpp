@@ -421,6 +421,28 @@ TEST(CliBadInput, OneRunAtATimeInAnOutputFolderAndLogsOfOneModel) {
   EXPECT_EQ(slurp(dir + "/t/train_log.csv"), log_before);
 }
 
+// Ctrl-C while the data is still being read (a long video) leaves nothing: exit 130 and no output
+// folder (an empty one stayed).
+TEST(CliBadInput, SigintWhileTheDataIsReadLeavesNothing) {
+  const std::string dir = temp_dir("sigint_read");
+  {
+    cv::VideoWriter vw(dir + "/long.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25, cv::Size(640, 480));
+    ASSERT_TRUE(vw.isOpened());
+    cv::Mat img(480, 640, CV_8UC3);  // about 1.5 s to read: the signal comes 0.3 s in
+    for (int i = 0; i < 3000; ++i) {
+      img.setTo(cv::Scalar(i % 256, (3 * i) % 256, 90));
+      vw.write(img);
+    }
+  }
+  std::string log;
+  const int code = pvm::test::run_and_signal({kPvm, "train", "--model", source_path("model_zoo/tiny.json"), "--data",
+                                              dir + "/long.avi", "--steps", "5", "--out", dir + "/o"},
+                                             dir + "/o", SIGINT, log);
+  EXPECT_EQ(code, 130) << log;
+  EXPECT_NE(log.find("stopped by SIGINT: while the data was being read"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(dir + "/o"));
+}
+
 // A run started with a relative --data resumes from any folder: snapshots keep the data paths absolute
 // (the relative path was looked up from the new folder, naming a path the user never typed there).
 TEST(Cli, ResumeFromAnotherFolderFindsTheData) {
