@@ -330,9 +330,11 @@ int run_train(const TrainOptions& opt) {
     r["readout_trained"] = run.value("readout_trained", false) || opt.supervised;
     return r;
   };
+  bool wrote_snapshot = false;
   auto snapshot = [&](const std::string& name) {
     const std::string path = (fs::path(opt.out_dir) / name).string();
     save_network(path, *net, run_meta());
+    wrote_snapshot = true;
     return path;
   };
 
@@ -469,7 +471,20 @@ int run_train(const TrainOptions& opt) {
   }
   if (tty) std::fprintf(stderr, "\n");
   const int sig = stop.signal();
-  last_snapshot = snapshot("final.pvm");
+  try {
+    last_snapshot = snapshot("final.pvm");
+  } catch (const Error&) {
+    // No snapshot of this run at all (a full disk): its new log describes nothing that can be resumed,
+    // so it goes too, and the output folder if this run made it.
+    if (!wrote_snapshot && !append) {
+      csv.close();
+      std::error_code ec;
+      fs::remove(csv_path, ec);
+      out_lock.release();
+      if (!out_existed && fs::is_empty(opt.out_dir, ec)) fs::remove(opt.out_dir, ec);
+    }
+    throw;
+  }
   if (hook) hook->on_end(net->steps_done(), last_snapshot, finished);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 

@@ -544,6 +544,8 @@ TEST(CliBadInput, DiskFullWhileWritingSnapshotLeavesNoPartialFile) {
                        r.out);
   expect_clean_failure(r, "final.pvm");
   EXPECT_FALSE(fs::exists(dir + "/final.pvm"));
+  EXPECT_FALSE(fs::exists(dir + "/train_log.csv"));  // the log of a run with no snapshot (it stayed)
+  EXPECT_FALSE(fs::exists(dir + "/.pvm-train.lock"));
   for (auto& e : fs::directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
