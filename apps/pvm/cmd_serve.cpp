@@ -49,11 +49,6 @@ int cmd_render(const RenderOptions& o) {
   }
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
-  if (out.has_parent_path()) {
-    std::error_code ec;
-    fs::create_directories(out.parent_path(), ec);
-    if (ec) throw UsageError("--out " + o.out + ": cannot create its folder: " + ec.message());
-  }
   LoadedNetwork ln = load_network(o.snapshot, o.threads);
   Network& net = *ln.net;
   // As the tracker (§3.5): learning off, forward passes, features and the recurrent state go on.
@@ -63,6 +58,12 @@ int cmd_render(const RenderOptions& o) {
   const int settle = o.settle > 0 ? o.settle : spec.settle_steps;
   const int side = topo.input_size, ch = topo.input_channels;
   auto src = open_frame_source(o.data);
+  // The output's folder is made once the inputs have opened (a bad snapshot or video left it behind).
+  if (out.has_parent_path()) {
+    std::error_code ec;
+    fs::create_directories(out.parent_path(), ec);
+    if (ec) throw UsageError("--out " + o.out + ": cannot create its folder: " + ec.message());
+  }
   // The video and the stills whole or not at all (pending_file.h); SIGINT/SIGTERM end the loop at a frame
   // boundary and keep what was rendered.
   PendingFile video_file(o.out);

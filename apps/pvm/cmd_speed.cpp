@@ -73,15 +73,6 @@ constexpr int kMaxThreads = 1024;
 int run_speed(SpeedOptions o, const std::string& exe_dir) {
   if (!(o.seconds > 0 && o.seconds <= 60) || o.repeats < 1 || o.repeats > 1000)
     throw UsageError("--seconds must be in (0, 60] and --repeats in 1..1000");
-  if (!o.json_out.empty()) {
-    // Checked before minutes of measuring: the folder the file goes in is made (as other commands make
-    // their output folders) and must be writable.
-    const fs::path dir = fs::path(o.json_out).parent_path().empty() ? fs::path(".") : fs::path(o.json_out).parent_path();
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (!fs::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0 || fs::is_directory(o.json_out, ec))
-      throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
-  }
   if (!o.kernels.empty() && !set_kernels(o.kernels)) {
     std::string av;
     for (const auto& k : available_kernels()) av += (av.empty() ? "" : ", ") + k;
@@ -128,6 +119,15 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     specs.push_back(s);
   }
 
+  if (!o.json_out.empty()) {
+    // Checked before minutes of measuring (after the models, so that a bad --model leaves no folder): the folder the file goes in is made (as other commands make
+    // their output folders) and must be writable.
+    const fs::path dir = fs::path(o.json_out).parent_path().empty() ? fs::path(".") : fs::path(o.json_out).parent_path();
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (!fs::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0 || fs::is_directory(o.json_out, ec))
+      throw UsageError("cannot write --json " + o.json_out + " — choose a writable path");
+  }
   nlohmann::json J;
   J["cpu"] = cpu_model();
   J["cores"] = cores;

@@ -337,10 +337,25 @@ int cmd_bench(const BenchOptions& o) {
 
 namespace {
 
+// The outputs' folders are made, as `pvm render` makes its own, once the inputs have opened (a bad
+// snapshot or video left them behind).
+static void make_output_folders(const TrackOptions& o) {
+  for (const auto& [opt, path] : {std::pair<const char*, std::string>{"--out", o.out_csv}, {"--video", o.out_video}}) {
+    const fs::path p(path);
+    if (path.empty() || !p.has_parent_path()) continue;
+    std::error_code ec;
+    fs::create_directories(p.parent_path(), ec);
+    if (ec || !fs::is_directory(p.parent_path()))
+      throw UsageError(std::string(opt) + " " + path + ": cannot create its folder " + p.parent_path().string() +
+                       (ec ? ": " + ec.message() : "") + " — choose another path");
+  }
+}
+
 // The tracking loop; `hook` (the dashboard's Controller, for `--dashboard`) sees each frame's
 // boundary and the frame as the network got it.
 int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   auto source = open_frame_source(o.data);
+  make_output_folders(o);
   const Network& net = tracker.network();
   const int in_side = net.topology().input_size;
   cv::Mat seen;
@@ -481,16 +496,6 @@ static void check_track_options(const TrackOptions& o) {
     const bool special = fs::exists(v, ec) && !fs::is_regular_file(v, ec);  // /dev/stdout, a FIFO
     if (!special && v.extension() != ".mp4" && v.extension() != ".avi")
       throw UsageError("--video " + o.out_video + ": give a video file name ending in .mp4 (or .avi)");
-  }
-  // Their folders are made, as `pvm render` makes its own.
-  for (const auto& [opt, path] : {std::pair<const char*, std::string>{"--out", o.out_csv}, {"--video", o.out_video}}) {
-    const fs::path p(path);
-    if (path.empty() || !p.has_parent_path()) continue;
-    std::error_code ec;
-    fs::create_directories(p.parent_path(), ec);
-    if (ec || !fs::is_directory(p.parent_path()))
-      throw UsageError(std::string(opt) + " " + path + ": cannot create its folder " + p.parent_path().string() +
-                       (ec ? ": " + ec.message() : "") + " — choose another path");
   }
   check_resolution_and_settle(o.resolution, o.settle);
   if (o.max_frames < 0)

@@ -443,6 +443,18 @@ TEST(CliBadInput, SigintWhileTheDataIsReadLeavesNothing) {
   EXPECT_FALSE(fs::exists(dir + "/o"));
 }
 
+// Output folders are made once the inputs have opened: a missing snapshot, video or model left them.
+TEST(CliBadInput, BadInputsLeaveNoOutputFolders) {
+  const std::string dir = temp_dir("no_folders");
+  Result r = pvm("track --snapshot " + dir + "/none.pvm --data " + dir + "/x.avi --out " + dir + "/a/sub/b.csv");
+  EXPECT_EQ(r.code, 1) << r.out;
+  r = pvm("render --snapshot " + dir + "/none.pvm --data " + dir + "/x.avi --out " + dir + "/b/sub/r.mp4");
+  EXPECT_EQ(r.code, 1) << r.out;
+  r = pvm("bench-speed --model " + dir + "/none.json --json " + dir + "/c/sub/x.json");
+  EXPECT_EQ(r.code, 2) << r.out;
+  for (const char* d : {"/a", "/b", "/c"}) EXPECT_FALSE(fs::exists(dir + d)) << d;
+}
+
 // A run started with a relative --data resumes from any folder: snapshots keep the data paths absolute
 // (the relative path was looked up from the new folder, naming a path the user never typed there).
 TEST(Cli, ResumeFromAnotherFolderFindsTheData) {
