@@ -110,7 +110,10 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
       s.name += fmt::format("_h{}", o.hidden * o.hidden);
     }
     // A step runs at most one worker per unit: a row labelled with more threads would not be that.
-    const size_t units = build_topology(s).units.size();
+    const Topology topo = build_topology(s);
+    const size_t units = topo.units.size();
+    // A model too large for memory is refused before the streams are measured (weights and momenta).
+    check_fits_in_memory(s, 2 * static_cast<size_t>(topo.predictor_params() + topo.readout_params()), false);
     for (int t : o.threads)
       if (static_cast<size_t>(t) > units)
         throw UsageError(fmt::format("--threads {}: {} has {} units, and a step runs at most one thread per unit — "

@@ -89,6 +89,10 @@ struct NetworkOptions {
   bool inference_only = false;
 };
 
+// Throws SpecError (with the sizes and the fix) when `floats` 4-byte values exceed the machine's physical
+// memory; the Network constructor checks its arrays with it before allocating any.
+void check_fits_in_memory(const ModelSpec& spec, size_t floats, bool inference_only);
+
 class Network {
  public:
   // Builds the topology and initial weights (§2.5, uniform ±1/sqrt(fan-in) from per-unit streams of

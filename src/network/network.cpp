@@ -184,7 +184,7 @@ void Network::set_threads(int threads) {
 
 // A model whose arrays exceed the machine's memory fails here, before any is allocated, with its size,
 // rather than after minutes of paging or at the kernel's out-of-memory killer.
-static void check_fits_in_memory(const ModelSpec& spec, size_t floats, bool inference_only) {
+void check_fits_in_memory(const ModelSpec& spec, size_t floats, bool inference_only) {
   const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
   if (pages <= 0 || page <= 0) return;
   const double have = static_cast<double>(pages) * static_cast<double>(page);

@@ -174,6 +174,19 @@ TEST(SpeedCli, BadInputIsAOneLineError) {
   EXPECT_EQ(pvm("bench-speed --model tiny --hidden 100000", out), 2);
   EXPECT_NE(out.find("hidden size of 10000000000 values, larger than the layer-0 signal"), std::string::npos) << out;
   EXPECT_EQ(out.find("internal error"), std::string::npos) << out;
+  // A model too large for memory is refused before the streams are measured (it took their minutes).
+  {
+    std::ifstream in(source_path("model_zoo/tiny.json"));
+    nlohmann::json big = nlohmann::json::parse(in);
+    big["layer_shapes"] = {64, 32};
+    big["input_block_size"] = 8;
+    big["hidden_block_size"] = 8;
+    const std::string big_dir = temp_dir("speed_cli_big");
+    std::ofstream(big_dir + "/big.json") << big.dump();
+    EXPECT_EQ(pvm("bench-speed --model " + big_dir + "/big.json --threads 1", out), 1) << out;
+    EXPECT_NE(out.find("more than this machine's"), std::string::npos) << out;
+    EXPECT_EQ(out.find("memory bandwidth"), std::string::npos) << out;
+  }
   // A --json that is the --model spec would replace it with the results.
   const std::string own = temp_dir("speed_cli_own");
   fs::copy_file(source_path("model_zoo/tiny.json"), own + "/mine.json");
