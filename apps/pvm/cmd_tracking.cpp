@@ -80,6 +80,7 @@ void write_annotated_video(const std::string& path, const Sequence& seq, const s
   const cv::Scalar colors[] = {{0, 0, 255}, {255, 0, 0}, {0, 200, 255}, {255, 0, 255}, {255, 255, 0},
                                {0, 128, 255}, {128, 0, 255}, {200, 200, 200}};
   for (int i = 0; frames.next(raw); ++i) {
+    StopSignals::throw_if_received();  // Ctrl-C while the videos are written
     if (native) {
       img = raw.clone();
     } else {
@@ -320,6 +321,7 @@ int cmd_bench(const BenchOptions& o) {
     const fs::path vdir = fs::path(so.out_dir) / "videos";
     fs::create_directories(vdir);
     for (size_t s = 0; s < seqs.size(); ++s) {
+      StopSignals::throw_if_received();
       std::vector<SequenceRun*> runs;
       for (auto& r : reports) runs.push_back(&r.runs[s]);
       write_annotated_video((vdir / (sanitize_file_name(seqs[s].name) + ".mp4")).string(), seqs[s], runs, o.resolution,
@@ -330,6 +332,8 @@ int cmd_bench(const BenchOptions& o) {
   for (const auto& r : reports)
     std::printf("%-28s %8.3f %8.3f %8.3f %8.1f %9.2f\n", r.tracker.c_str(), r.total.auc, r.total.precision_at_20,
                 r.total.accuracy_at_1, r.total.presence_score, 1000 * r.total.mean_seconds_per_frame);
+  // A signal while the report or the videos were written: the earlier outputs stay as they were.
+  StopSignals::throw_if_received();
   stage.publish(bench_owned(out_final));
   std::printf("\nreport: %s\n", (out_final / "report.html").c_str());
   return 0;

@@ -20,7 +20,8 @@ extern "C" inline void pvm_on_stop_signal(int sig) { g_stop_signal.store(sig); }
 class StopSignals {
  public:
   StopSignals() {
-    detail::g_stop_signal.store(0);
+    // A nested one (a training stage inside `pvm experiment`) keeps a signal the outer one received.
+    if (detail::g_installed.load() == 0) detail::g_stop_signal.store(0);
     struct sigaction sa {};
     sa.sa_handler = detail::pvm_on_stop_signal;
     sigemptyset(&sa.sa_mask);

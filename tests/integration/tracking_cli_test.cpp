@@ -481,6 +481,15 @@ TEST(TrackingCli, BenchStoppedBySigintLeavesTheEarlierOutputs) {
   EXPECT_NE(log.find("stopped by SIGINT: nothing was written"), std::string::npos) << log;
   EXPECT_FALSE(fs::exists(out + "/.pvm-bench-partial"));
   EXPECT_EQ(slurp(out + "/summary.json"), before);
+  // Quick tracking and long videos: a signal while the videos (or the report) are written is not
+  // swallowed (the run went on to exit 0 and replaced the earlier outputs).
+  const int code2 = pvm::test::run_and_signal({PVM_EXE, "bench", "--trackers", "null", "--videos", "--data", seq,
+                                               "--out", out},
+                                              out + "/.pvm-bench-partial", SIGTERM, log);
+  EXPECT_EQ(code2, 143) << log;
+  EXPECT_FALSE(fs::exists(out + "/.pvm-bench-partial"));
+  EXPECT_FALSE(fs::exists(out + "/videos"));
+  EXPECT_EQ(slurp(out + "/summary.json"), before);
 }
 
 // Every key is checked before the training stage (which takes hours on the shipped configs), and
