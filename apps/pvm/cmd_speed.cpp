@@ -10,7 +10,9 @@
 #include <sstream>
 #include <thread>
 
+#ifdef __GLIBC__
 #include <malloc.h>
+#endif
 #include <unistd.h>
 
 #include <fmt/format.h>
@@ -79,6 +81,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     throw UsageError("--kernels " + o.kernels + ": not available on this CPU — choose one of: " + av);
   }
   const int cores = std::max(1u, std::thread::hardware_concurrency());
+  const bool threads_given = !o.threads.empty();
   if (o.threads.empty()) {
     o.threads.push_back(1);
     if (cores > 1) o.threads.push_back(cores);
@@ -114,13 +117,18 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     const size_t units = topo.units.size();
     // A model too large for memory is refused before the streams are measured (weights and momenta).
     check_fits_in_memory(s, 2 * static_cast<size_t>(topo.predictor_params() + topo.readout_params()), false);
-    for (int t : o.threads)
-      if (static_cast<size_t>(t) > units)
+    for (int& t : o.threads) {
+      if (static_cast<size_t>(t) <= units) continue;
+      if (threads_given)
         throw UsageError(fmt::format("--threads {}: {} has {} units, and a step runs at most one thread per unit — "
                                      "give at most {}",
                                      t, s.name, units, units));
+      t = static_cast<int>(units);  // the default "all cores" on a machine with more cores than units
+    }
     specs.push_back(s);
   }
+  std::sort(o.threads.begin(), o.threads.end());
+  o.threads.erase(std::unique(o.threads.begin(), o.threads.end()), o.threads.end());
 
   if (!o.json_out.empty()) {
     // Checked before minutes of measuring (after the models, so that a bad --model leaves no folder): the folder the file goes in is made (as other commands make
@@ -169,7 +177,9 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
     for (int t : o.threads) {
       // Memory freed by the networks before this one goes back to the system first: a network built on
       // heap pages still resident from the last one added nothing to the RSS (0.0 MB for a second model).
+#ifdef __GLIBC__
       malloc_trim(0);
+#endif
       base_full = current_rss_bytes();
       const bool reset = reset_peak_rss();
       PairedSpeed L, F, I;
@@ -189,7 +199,9 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
         F = measure_paired(net, read, o.repeats, o.seconds);
       }
       if (!o.no_inference) {
+#ifdef __GLIBC__
         malloc_trim(0);
+#endif
         base_infer = current_rss_bytes();
         const bool r2 = reset_peak_rss();
         Network net(spec, 1, t, NetworkOptions{.inference_only = true});

@@ -438,15 +438,18 @@ int track_loop(const TrackOptions& o, PvmTracker& tracker, TrainHook* hook) {
   }
   if (hook) hook->on_end(net.steps_done(), "", finished);
   if (i == 0 && !finished) throw DataError(o.data + ": yielded no frame");
+  // Both outputs checked before either replaces its target (a video cut short once failed after the
+  // boxes had already replaced the earlier file).
   if (csv.is_open()) {
     csv.close();
     if (!csv) throw UsageError("cannot write " + o.out_csv + " — check the free space");
-    csv_file.commit();
   }
   if (vw.isOpened()) {
     vw.release();
-    video_file.commit_video(static_cast<long>(video_frames));
+    video_file.check_video(static_cast<long>(video_frames));
   }
+  if (!o.out_csv.empty()) csv_file.commit();
+  if (!o.out_video.empty() && video_frames > 0) video_file.commit();
   std::printf("pvm track: %lld frames, target found in %lld; %s%s\n", static_cast<long long>(i),
               static_cast<long long>(found), o.out_csv.empty() ? "" : ("boxes: " + o.out_csv + " ").c_str(),
               o.out_video.empty() ? "" : ("video: " + o.out_video).c_str());

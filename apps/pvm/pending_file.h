@@ -55,19 +55,29 @@ class PendingFile {
     if (ec) throw UsageError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
     committed_ = true;
   }
-  // commit() for a video that cv::VideoWriter wrote (and released): the writer reports no errors, so a
-  // full disk or a file-size limit left a truncated file that no player opens. The file is read back
-  // first; one that does not open, or holds fewer frames than were written, is an error.
-  void commit_video(long frames_written) {
-    if (temp_.empty() || committed_) return;
-    if (!direct_) {
-      cv::VideoCapture cap(temp_, cv::CAP_FFMPEG);
-      const double n = cap.isOpened() ? cap.get(cv::CAP_PROP_FRAME_COUNT) : -1;
-      if (!cap.isOpened() || (n > 0 && n < static_cast<double>(frames_written)))
-        throw DataError("cannot write the video " + target_ + ": the file written cannot be read back" +
-                        (cap.isOpened() ? " whole" : "") + " (is the disk full, or a file-size limit set?) — " +
-                        "free some space or choose another path");
+  // For a video that cv::VideoWriter wrote (and released): the writer reports no errors, so a full disk
+  // or a file-size limit left a truncated file that no player opens. The file is read back: one that
+  // does not open, says it holds fewer frames than were written, or whose last frame cannot be decoded
+  // (an AVI's header is rewritten in place even when its frames were cut off) is an error.
+  void check_video(long frames_written) const {
+    if (temp_.empty() || direct_ || frames_written <= 0) return;
+    cv::VideoCapture cap(temp_, cv::CAP_FFMPEG);
+    bool whole = cap.isOpened();
+    if (whole) {
+      const double n = cap.get(cv::CAP_PROP_FRAME_COUNT);
+      whole = !(n > 0 && n < static_cast<double>(frames_written));
+      cv::Mat last;
+      if (whole && frames_written > 1) whole = cap.set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(frames_written - 1));
+      if (whole) whole = cap.read(last) && !last.empty();
     }
+    if (!whole)
+      throw DataError("cannot write the video " + target_ + ": the file written cannot be read back" +
+                      (cap.isOpened() ? " whole" : "") + " (is the disk full, or a file-size limit set?) — " +
+                      "free some space or choose another path");
+  }
+  void commit_video(long frames_written) {
+    if (committed_) return;
+    check_video(frames_written);
     commit();
   }
 

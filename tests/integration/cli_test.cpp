@@ -570,16 +570,22 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
   const std::string dir = temp_dir("video_full");
   ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
                 " --steps 5 --out " + dir + "/t").code, 0);
+  std::ofstream(dir + "/keep.csv") << "mine";
   for (const std::string cmd : {"render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir +
                                     "/r.mp4",
                                 "track --snapshot " + dir + "/t/final.pvm --data " + frames + " --video " + dir +
-                                    "/v.mp4"}) {
+                                    "/v.mp4",
+                                // An AVI's header says all its frames even when they were cut off.
+                                "track --snapshot " + dir + "/t/final.pvm --data " + frames + " --video " + dir +
+                                    "/v.avi --out " + dir + "/keep.csv"}) {
     Result r;
     r.code = run_command("bash -c 'ulimit -f 4; exec " + kPvm + " " + cmd + "'", r.out);  // 4 KiB
     expect_clean_failure(r, "cannot be read back");
   }
   EXPECT_FALSE(fs::exists(dir + "/r.mp4"));
   EXPECT_FALSE(fs::exists(dir + "/v.mp4"));
+  EXPECT_FALSE(fs::exists(dir + "/v.avi"));
+  EXPECT_EQ(slurp(dir + "/keep.csv"), "mine");  // not replaced by the boxes of a run whose video failed
   for (auto& e : fs::directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos) << e.path();
   Result r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/same.mp4 --video " +
