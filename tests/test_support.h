@@ -18,6 +18,11 @@ int run_command(const std::string& cmd, std::string& output);
 // for the process. Returns its exit status (the code, or 128 + the signal that killed it; -1 when
 // `ready` never appeared, the process then killed) with stdout+stderr in `output`.
 int run_and_signal(const std::vector<std::string>& argv, const std::string& ready, int sig, std::string& output);
+// Starts argv[0] with argv (no shell), stdout+stderr appended to `log`, and returns once `ready` exists
+// (at most 60 s). Returns the process id (-1 when `ready` never appeared; the process is then killed).
+int spawn_until(const std::vector<std::string>& argv, const std::string& ready, const std::string& log);
+// Sends `sig` to `pid` and waits: the exit status as run_command gives it.
+int signal_and_wait(int pid, int sig);
 
 }  // namespace pvm::test
 

@@ -19,6 +19,7 @@
 #include "cmd_tracking.h"
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
+#include "pvm/out_lock.h"
 #include "pvm/stop_signals.h"
 #include "pvm/frames.h"
 #include "pvm/json_limits.h"
@@ -377,6 +378,9 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
   if (ec || !fs::is_directory(out))
     throw UsageError("cannot create the output folder '" + out.string() + "'" + (ec ? ": " + ec.message() : "") +
                      " — choose another \"out\" (or --out)");
+  // One experiment at a time in a folder (a second wrote its model and stage records over the first's
+  // before its training stage was refused).
+  OutLock out_lock(out.string(), ".pvm-experiment.lock", "pvm experiment");
   const std::vector<int64_t> snaps = c.steps("snapshots");
   const int64_t last = snaps.back();
   const std::string baselines = c.get<std::string>("trackers", kDefaultTrackers);

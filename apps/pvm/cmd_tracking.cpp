@@ -261,7 +261,7 @@ int cmd_bench(const BenchOptions& o) {
                        ", which is not from an earlier `pvm bench` (that folder's summary.json would say so) — "
                        "choose a new or empty folder, or one an earlier pvm bench wrote");
   }
-  StagingFolder stage(out_final, ".pvm-bench-partial", "--out");
+  StagingFolder stage(out_final, ".pvm-bench-partial", "--out", "pvm bench");
   BenchOptions so = o;
   so.out_dir = stage.path().string();
   // And every output folder, so that one blocked by a file fails before any work too.

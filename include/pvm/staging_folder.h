@@ -7,11 +7,13 @@
 // folder, which the next run to the same --out removes. Header-only.
 #pragma once
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <system_error>
 #include <vector>
 
 #include "pvm/errors.h"
+#include "pvm/out_lock.h"
 
 namespace pvm {
 
@@ -19,7 +21,10 @@ class StagingFolder {
  public:
   // Makes `out` (if needed) and an empty `out/hidden_name`; throws UsageError naming `option` when either
   // cannot be made.
-  StagingFolder(const std::filesystem::path& out, const std::string& hidden_name, const std::string& option)
+  // `what` names the command for a second run into the same `out`, which is refused (it once removed
+  // the first one's staging folder).
+  StagingFolder(const std::filesystem::path& out, const std::string& hidden_name, const std::string& option,
+                const std::string& what)
       : out_(out), stage_(out / hidden_name) {
     namespace fs = std::filesystem;
     std::error_code ec;
@@ -28,11 +33,13 @@ class StagingFolder {
     if (ec || !fs::is_directory(out_))
       throw UsageError("cannot create the output folder '" + out_.string() + "'" + (ec ? ": " + ec.message() : "") +
                        " — choose another " + option);
+    lock_ = std::make_unique<OutLock>(out_.string(), hidden_name + ".lock", what);
     fs::remove_all(stage_, ec);
     fs::create_directories(stage_, ec);
     if (ec) throw UsageError("cannot create '" + stage_.string() + "': " + ec.message() + " — choose another " + option);
   }
   ~StagingFolder() {
+    if (lock_) lock_->release();
     if (published_) return;
     std::error_code e;
     std::filesystem::remove_all(stage_, e);
@@ -65,6 +72,7 @@ class StagingFolder {
  private:
   std::filesystem::path out_, stage_;
   bool made_out_ = false, published_ = false;
+  std::unique_ptr<OutLock> lock_;
 };
 
 }  // namespace pvm

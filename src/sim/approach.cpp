@@ -239,7 +239,7 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
         throw UsageError(fmt::format("--out {} already holds {}, which is not from an earlier `pvm approach` (it has "
                                      "no trials.csv) — choose a new or empty folder",
                                      o.out, name));
-  StagingFolder stage(final_out, ".pvm-approach-partial", "--out");
+  StagingFolder stage(final_out, ".pvm-approach-partial", "--out", "pvm approach");
   fs::create_directories(stage.path() / "videos", ec);
   if (ec) throw UsageError(fmt::format("--out {}: cannot create its videos folder: {}", o.out, ec.message()));
   ApproachOptions so = o;

@@ -22,6 +22,7 @@
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/schedule.h"
+#include "pvm/out_lock.h"
 #include "pvm/snapshot_file.h"
 #include "pvm/stop_signals.h"
 #include "train/feeds.h"
@@ -46,35 +47,6 @@ void ensure_writable_dir(const std::string& dir) {
   ::close(fd);
   ::unlink(probe.c_str());
 }
-
-// One run at a time in an output folder: two runs into one --out wrote over each other's snapshots and
-// ran their logs together. An flock on OUT/.pvm-train.lock, held for the run, removed at its end.
-class OutLock {
- public:
-  explicit OutLock(const std::string& dir) : path_((fs::path(dir) / ".pvm-train.lock").string()) {
-    fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) return;  // unwritable folders are reported by ensure_writable_dir
-    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-      ::close(fd_);
-      fd_ = -1;
-      throw UsageError("another pvm train is writing into '" + dir +
-                       "' — wait for it to finish, or choose another --out");
-    }
-  }
-  ~OutLock() { release(); }
-  OutLock(const OutLock&) = delete;
-  OutLock& operator=(const OutLock&) = delete;
-  void release() {
-    if (fd_ < 0) return;
-    ::unlink(path_.c_str());
-    ::close(fd_);
-    fd_ = -1;
-  }
-
- private:
-  std::string path_;
-  int fd_ = -1;
-};
 
 std::string fmt_duration(double s) {
   if (!(s >= 0) || s > 1e8) return "--";
@@ -192,7 +164,7 @@ int run_train(const TrainOptions& opt) {
   std::error_code exists_ec;
   const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);
-  OutLock out_lock(opt.out_dir);
+  OutLock out_lock(opt.out_dir, ".pvm-train.lock", "pvm train");
 
   const ModelSpec& spec = net->spec();
   std::unique_ptr<Feed> feed;

@@ -492,6 +492,39 @@ TEST(TrackingCli, BenchStoppedBySigintLeavesTheEarlierOutputs) {
   EXPECT_EQ(slurp(out + "/summary.json"), before);
 }
 
+// One bench (or experiment) at a time in an output folder: a second bench removed the first's staging
+// folder and both failed; a second experiment wrote its model and stage records over the first's.
+TEST(TrackingCli, OneBenchOrExperimentAtATimeInAFolder) {
+  const std::string seq = make_labeled("lock_bench_seq", 1500, 0);
+  const std::string dir = temp_dir("lock_bench");
+  const int pid = pvm::test::spawn_until({PVM_EXE, "bench", "--trackers", "csrt,kcf", "--data", seq, "--out",
+                                          dir + "/out"},
+                                         dir + "/out/.pvm-bench-partial", dir + "/bg.txt");
+  ASSERT_GT(pid, 0) << slurp(dir + "/bg.txt");
+  Result r = pvm_cmd("bench --trackers null --data " + seq + " --out " + dir + "/out");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("another pvm bench is writing into"), std::string::npos) << r.out;
+  EXPECT_EQ(pvm::test::signal_and_wait(pid, SIGINT), 130) << slurp(dir + "/bg.txt");
+  EXPECT_FALSE(fs::exists(dir + "/out"));  // made by the first run, which was stopped: nothing left
+
+  const nlohmann::json c = {{"model", source_path("model_zoo/tiny.json")}, {"snapshots", {100000000}},
+                            {"train", {seq}}, {"test", {seq}}, {"trackers", "null"}, {"threads", 1}};
+  std::ofstream(dir + "/c.json") << c.dump();
+  const int epid = pvm::test::spawn_until({PVM_EXE, "experiment", "exp1", "--config", dir + "/c.json", "--out",
+                                           dir + "/e"},
+                                          dir + "/e/train/train_log.csv", dir + "/ebg.txt");
+  ASSERT_GT(epid, 0) << slurp(dir + "/ebg.txt");
+  const std::string model_before = slurp(dir + "/e/model.json");
+  nlohmann::json c2 = c;
+  c2["seed"] = 2;
+  std::ofstream(dir + "/c2.json") << c2.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/c2.json --out " + dir + "/e");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("another pvm experiment is writing into"), std::string::npos) << r.out;
+  EXPECT_EQ(slurp(dir + "/e/model.json"), model_before);
+  EXPECT_EQ(pvm::test::signal_and_wait(epid, SIGINT), 130) << slurp(dir + "/ebg.txt");
+}
+
 // Every key is checked before the training stage (which takes hours on the shipped configs), and
 // nothing is created for a config that fails; these were internal errors, silent runs or late errors.
 TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
