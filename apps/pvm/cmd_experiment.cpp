@@ -436,7 +436,10 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
       p.data = prime_data;
       p.steps = prime_steps;
       p.threads = t.threads;
-      p.snapshot_every = prime_steps + 1;
+      // Beyond the stage's last step, which counts on from the snapshot's: no periodic snapshot (the
+      // interval prime_steps + 1 met a step of the stage, a snapshot nobody asked for) and no restart of
+      // the labeled stream (compat_supervised_reset).
+      p.snapshot_every = s + prime_steps + 1;
       p.log_every = t.log_every;
       p.quiet = true;
       p.out_dir = (out / fmt::format("prime_rate_{}_from_{:010d}", r, s)).string();

@@ -147,7 +147,9 @@ nlohmann::json data_fingerprint(const std::vector<std::string>& paths, int64_t f
       entries.push_back(file_entry(p));
     }
   }
-  return {{"frames_per_cycle", frames_per_cycle}, {"entries", entries}};
+  // "rules" 2 (18 December 2026): which files of a folder count changed (a training log never, an
+  // output folder holding the data no longer hides it).
+  return {{"frames_per_cycle", frames_per_cycle}, {"entries", entries}, {"rules", 2}};
 }
 
 std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann::json& now,
@@ -155,8 +157,11 @@ std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann
   if (before == now) return "";
   const nlohmann::json& a = before["entries"];
   const nlohmann::json& b = now["entries"];
+  // Folders counted by other rules (snapshots of an older pvm) cannot be compared: they are not checked.
+  const bool same_rules = before.value("rules", 1) == now.value("rules", 1);
   for (size_t i = 0; i < a.size() && i < b.size() && i < paths.size(); ++i) {
     if (a[i] == b[i]) continue;
+    if (!same_rules && a[i].value("kind", "") == "folder" && b[i].value("kind", "") == "folder") continue;
     const std::string name = "'" + paths[i] + "'";
     const std::string ka = a[i].value("kind", ""), kb = b[i].value("kind", "");
     if (ka != kb) {
@@ -175,6 +180,7 @@ std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann
   const int64_t fa = before.value("frames_per_cycle", int64_t{0}), fb = now.value("frames_per_cycle", int64_t{0});
   if (fa != fb)
     return fmt::format("the data yields {} frames a cycle now, {} when the snapshot was written", fb, fa);
+  if (!same_rules) return "";
   return "the data differs from when the snapshot was written";
 }
 

@@ -269,7 +269,9 @@ int run_train(const TrainOptions& opt) {
   for (int l = 0; l < nl; ++l) header += ",pred_err_L" + std::to_string(l);
   for (int l = 0; l < nl; ++l) header += ",persist_err_L" + std::to_string(l);
   for (int l = 0; l < nl; ++l) header += ",readout_err_L" + std::to_string(l);
-  const bool append = !opt.resume_path.empty() && fs::exists(csv_path);
+  // An empty log (a run killed before its first row) is started afresh.
+  std::error_code size_ec;
+  const bool append = !opt.resume_path.empty() && fs::exists(csv_path) && fs::file_size(csv_path, size_ec) > 0;
   if (append) {
     // A resumed run's rows go on its own log: one with other columns is another model's.
     std::ifstream in(csv_path);
@@ -281,7 +283,7 @@ int run_train(const TrainOptions& opt) {
   }
   std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);
   if (!csv) throw UsageError("cannot write " + csv_path.string() + " — choose a writable --out");
-  if (!append) csv << header << "\n";
+  if (!append) csv << header << "\n" << std::flush;
 
   auto run_meta = [&] {
     nlohmann::json r = run;

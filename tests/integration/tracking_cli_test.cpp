@@ -431,6 +431,10 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   EXPECT_TRUE(fs::exists(dir + "/e2/bench_rate_0.05/report.html"));
   EXPECT_TRUE(fs::exists(dir + "/e2/bench_rate_0.01/report.html"));
   EXPECT_TRUE(fs::exists(dir + "/e2/prime_rate_0.01_from_0000000150/final.pvm"));
+  // Priming from step 100 for 50 steps wrote a snapshot nobody asked for at step 102 (its interval was
+  // prime_steps + 1 on steps that count on from 100).
+  for (const auto& e : fs::directory_iterator(dir + "/e2/prime_rate_0.05_from_0000000100"))
+    EXPECT_NE(e.path().filename().string().rfind("snapshot_", 0), 0u) << e.path();
   // Config errors name the file and the key.
   std::ofstream(dir + "/bad.json") << R"({"model": "x.json", "snapshot": [1]})";
   r = pvm_cmd("experiment exp1 --config " + dir + "/bad.json");

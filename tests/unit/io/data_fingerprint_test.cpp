@@ -116,6 +116,14 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
   why = data_fingerprint_change(inside, data_fingerprint(paths, 4, frames), paths);
   EXPECT_NE(why.find("files were renamed or replaced"), std::string::npos) << why;
 
+  // A snapshot of an older pvm counted a folder's files by other rules: its folders are not compared
+  // (a false "files were renamed" refused its resume), its frame count still is.
+  nlohmann::json older = inside;
+  older.erase("rules");
+  EXPECT_EQ(data_fingerprint_change(older, data_fingerprint(paths, 4, frames), paths), "");
+  why = data_fingerprint_change(older, data_fingerprint(paths, 5, frames), paths);
+  EXPECT_NE(why.find("5 frames a cycle now, 4 when"), std::string::npos) << why;
+
   // A folder where a file was.
   fs::remove_all(frames);
   fs::create_directories(dir + "/other");
