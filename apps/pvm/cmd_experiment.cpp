@@ -291,6 +291,12 @@ int64_t snapshot_step(const std::string& path) {
   return load_network(path, 1, NetworkOptions{.inference_only = true}).net->steps_done();
 }
 
+// The learned state of the snapshot a stage continues: a stage primed from a pretraining that was
+// redone since (its snapshots replaced) is another stage, though its paths are the same.
+std::string snapshot_state_hash(const std::string& path) {
+  return load_network(path, 1, NetworkOptions{.inference_only = true}).meta.value("state_hash", "");
+}
+
 // Experiments are long: a stage whose final snapshot exists is reused, and one that was stopped part
 // way (its final.pvm short of the last step) is continued bit-exactly, so a stopped experiment goes on
 // by running the same command again. A stage folder from another configuration is refused (delete the
@@ -298,7 +304,8 @@ int64_t snapshot_step(const std::string& path) {
 int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::json& model = nullptr) {
   const fs::path dir = t.out_dir;
   const fs::path fin = dir / "final.pvm", rec = dir / "stage.json";
-  const nlohmann::json record = stage_record(t, model);
+  nlohmann::json record = stage_record(t, model);
+  if (!t.resume_path.empty()) record["resume_state_hash"] = snapshot_state_hash(t.resume_path);
   std::error_code ec;
   const int64_t target = (t.resume_path.empty() ? 0 : snapshot_step(t.resume_path)) + t.steps;
   if (fs::exists(fin, ec)) {
@@ -310,6 +317,9 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
       } catch (const nlohmann::json::exception&) {
         old = nullptr;
       }
+      // Records written before the resumed snapshot's hash was kept match on the rest.
+      if (old.is_object() && record.contains("resume_state_hash") && !old.contains("resume_state_hash"))
+        old["resume_state_hash"] = record["resume_state_hash"];
       if (old != record) {
         std::string key = "the record is unreadable";
         if (old.is_object())

@@ -435,6 +435,14 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   // prime_steps + 1 on steps that count on from 100).
   for (const auto& e : fs::directory_iterator(dir + "/e2/prime_rate_0.05_from_0000000100"))
     EXPECT_NE(e.path().filename().string().rfind("snapshot_", 0), 0u) << e.path();
+  // The pretraining redone with another seed: the priming stages (same paths, same rates) continued
+  // other snapshots than they were primed from, and were reused as if they had.
+  fs::remove_all(dir + "/e2/pretrain");
+  c2["seed"] = 7;
+  std::ofstream(dir + "/exp2.json", std::ios::trunc) << c2.dump();
+  r = pvm_cmd("experiment exp2 --config " + dir + "/exp2.json --out " + dir + "/e2");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("('resume_state_hash' differs)"), std::string::npos) << r.out;
   // Config errors name the file and the key.
   std::ofstream(dir + "/bad.json") << R"({"model": "x.json", "snapshot": [1]})";
   r = pvm_cmd("experiment exp1 --config " + dir + "/bad.json");
