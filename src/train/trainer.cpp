@@ -130,10 +130,11 @@ int run_train(const TrainOptions& opt) {
   nlohmann::json run = nlohmann::json::object();
   // Data paths are kept absolute in snapshots, so that a run resumes from any folder (camera:N as given).
   std::vector<std::string> data;
+  bool moved_data = false;  // the snapshot's data found by its paths as typed (below)
   for (const std::string& p : opt.data) {
     std::error_code ec;
     const fs::path abs = p.rfind("camera:", 0) == 0 ? fs::path(p) : fs::absolute(p, ec);
-    data.push_back(ec ? p : abs.lexically_normal().string());
+    data.push_back(ec ? p : abs.string());  // not lexically normalised: ".." after a symlink is not its parent
   }
   if (!opt.resume_path.empty()) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
@@ -141,7 +142,22 @@ int run_train(const TrainOptions& opt) {
     run = ln.run;
     // Paths that are not UTF-8 are stored as JSON with U+FFFD in "data", and byte for byte in "data_hex".
     if (run.contains("data_hex")) run["data"] = decode_data_hex(run["data_hex"]);
-    if (data.empty() && run.contains("data")) data = run["data"].get<std::vector<std::string>>();
+    if (data.empty() && run.contains("data")) {
+      data = run["data"].get<std::vector<std::string>>();
+      // A project folder moved or mounted elsewhere: a recorded absolute path that is gone, whose path as
+      // typed (relative to where the run started) is here, is that data (its fingerprint still checks it).
+      const nlohmann::json given = run.value("data_as_given", nlohmann::json());
+      if (given.is_array() && given.size() == data.size())
+        for (size_t i = 0; i < data.size(); ++i) {
+          std::error_code ec;
+          if (!given[i].is_string() || data[i].rfind("camera:", 0) == 0 || fs::exists(data[i], ec)) continue;
+          const std::string g = given[i].get<std::string>();
+          if (fs::path(g).is_relative() && fs::exists(g, ec)) {
+            data[i] = fs::absolute(g, ec).string();
+            moved_data = true;
+          }
+        }
+    }
   } else {
     if (looks_like_snapshot(opt.model_path))
       throw UsageError("--model " + opt.model_path + " is a snapshot, not a model spec — continue it with "
@@ -172,8 +188,10 @@ int run_train(const TrainOptions& opt) {
   // Where the snapshot's run stopped in its data: continued only on the same list of the same data.
   // (Snapshots before absolute paths hold the paths as typed.)
   bool continue_position = !opt.resume_path.empty() && run.contains("frames_delivered") &&
-                           (run.value("data", nlohmann::json()) == nlohmann::json(data) ||
-                            (!opt.data.empty() && run.value("data", nlohmann::json()) == nlohmann::json(opt.data)));
+                           (moved_data || run.value("data", nlohmann::json()) == nlohmann::json(data) ||
+                            (!opt.data.empty() && (run.value("data", nlohmann::json()) == nlohmann::json(opt.data) ||
+                                                   run.value("data_as_given", nlohmann::json()) ==
+                                                       nlohmann::json(opt.data))));
   if (!opt.resume_path.empty() && !continue_position && run.contains("frames_delivered") && !opt.data.empty())
     std::fprintf(stderr, "pvm train: --data differs from the snapshot's data list; its frames start from the first\n");
   try {
@@ -288,6 +306,7 @@ int run_train(const TrainOptions& opt) {
   auto run_meta = [&] {
     nlohmann::json r = run;
     r["data"] = data;
+    if (!opt.data.empty()) r["data_as_given"] = opt.data;  // else the snapshot's own, kept
     if (std::any_of(data.begin(), data.end(), [](const std::string& p) { return !is_utf8(p); })) {
       r["data_hex"] = nlohmann::json::array();
       for (const std::string& p : data) r["data_hex"].push_back(to_hex(p));

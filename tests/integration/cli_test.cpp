@@ -475,6 +475,17 @@ TEST(Cli, ResumeFromAnotherFolderFindsTheData) {
   ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
                 " --steps 20 --threads 1 --out " + dir + "/c").code, 0);
   EXPECT_EQ(state_hash(dir + "/b/final.pvm"), state_hash(dir + "/c/final.pvm"));
+  // The project moved: the recorded absolute path is gone, the path as typed finds the data from the
+  // new place, and the run continues as it would have (its fingerprint still checks the data).
+  const std::string moved = temp_dir("relative_data_moved");
+  fs::copy(frames, moved + "/" + name);
+  fs::rename(frames, frames + "_gone");
+  r.code = run_command("cd " + moved + " && " + kPvm + " train --resume " + dir + "/a/final.pvm --steps 10 --threads 1 "
+                           "--out " + dir + "/d",
+                       r.out);
+  fs::rename(frames + "_gone", frames);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(state_hash(dir + "/d/final.pvm"), state_hash(dir + "/c/final.pvm"));
 }
 
 // Frames streamed from disk (too many to cache) are decoded as they are played: a damaged one found part
