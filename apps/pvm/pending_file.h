@@ -4,7 +4,10 @@
 // over the target by commit(); if the command fails first, the destructor removes it. PendingFiles
 // does the same for a set of files (stills) committed together.
 #pragma once
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
 
 #include <atomic>
 #include <filesystem>
@@ -33,6 +36,7 @@ class PendingFile {
     }
     static std::atomic<int> counter{0};
     const std::filesystem::path t(target_);
+    remove_stale(t);
     temp_ = (t.parent_path() / (t.stem().string() + ".partial." + std::to_string(::getpid()) + "." +
                                 std::to_string(counter++) + t.extension().string()))
                 .string();
@@ -48,6 +52,30 @@ class PendingFile {
 
   // Where to write ("" when there is no target).
   const std::string& path() const { return temp_; }
+  // Temporary files of this target left by a run that was killed (its process is gone): removed, so they
+  // do not pile up (or, inside a data folder, get read as data).
+  static void remove_stale(const std::filesystem::path& t) {
+    namespace fs = std::filesystem;
+    const std::string prefix = t.stem().string() + ".partial.", ext = t.extension().string();
+    std::error_code ec;
+    const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (n.size() <= prefix.size() + ext.size() || n.rfind(prefix, 0) != 0 ||
+          n.compare(n.size() - ext.size(), ext.size(), ext) != 0)
+        continue;
+      const std::string mid = n.substr(prefix.size(), n.size() - prefix.size() - ext.size());  // PID.N
+      const size_t dot = mid.find('.');
+      if (dot == std::string::npos || dot == 0 || dot > 9 || mid.find_first_not_of("0123456789.") != std::string::npos)
+        continue;
+      const long pid = std::stol(mid.substr(0, dot));
+      if (pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
+        std::error_code rec;
+        fs::remove(e.path(), rec);
+      }
+    }
+  }
+
   void commit() {
     if (temp_.empty() || committed_ || direct_) return;
     std::error_code ec;

@@ -611,10 +611,17 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
     EXPECT_NE(r.out.find("is where the labels of"), std::string::npos) << r.out;
     EXPECT_FALSE(fs::exists(label));
   }
+  // Temporary files of a killed run (its process gone) are removed by the next run to that output; a
+  // live process's are not.
+  std::ofstream(dir + "/b.partial.4194000.3.csv") << "stale";
+  const std::string live = dir + "/b.partial." + std::to_string(getpid()) + ".0.csv";
+  std::ofstream(live) << "live";
   // A snapshot whose readout was never taught tracks nothing: said, as pvm bench says it.
   r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/b.csv");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("was never trained with --supervised"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/b.partial.4194000.3.csv"));
+  EXPECT_TRUE(fs::exists(live));
   std::ofstream(dir + "/keep_000000.png") << "precious";
   std::ofstream(frames + "/f0003.png", std::ios::trunc) << "damaged";
   r = pvm("render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir + "/keep.mp4 --png-every 1");
