@@ -48,42 +48,18 @@ int run_command(const std::string& cmd, std::string& output) {
 }
 
 int run_and_signal(const std::vector<std::string>& argv, const std::string& ready, int sig, std::string& output) {
-  output.clear();
   const std::string log = temp_dir("signal_log") + "/log.txt";
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (!std::freopen(log.c_str(), "a", stdout) || !std::freopen(log.c_str(), "a", stderr)) _exit(126);
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    execv(args[0], args.data());
-    _exit(127);
-  }
-  bool seen = false;
-  int status = 0;
-  for (int i = 0; i < 1200 && !seen; ++i) {
-    seen = fs::exists(ready);
-    if (!seen) {
-      if (waitpid(pid, &status, WNOHANG) == pid) break;  // ended before `ready` appeared
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-  }
-  if (seen) {
+  const int pid = spawn_until(argv, ready, log);
+  int code = -1;
+  if (pid > 0) {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    kill(pid, sig);
-    waitpid(pid, &status, 0);
-  } else if (waitpid(pid, &status, WNOHANG) == 0) {
-    kill(pid, SIGKILL);
-    waitpid(pid, &status, 0);
+    code = signal_and_wait(pid, sig);
   }
   std::ifstream in(log, std::ios::binary);
   std::stringstream ss;
   ss << in.rdbuf();
   output = ss.str();
-  if (!seen) return -1;
-  if (WIFEXITED(status)) return WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return -1;
+  return code;
 }
 
 int spawn_until(const std::vector<std::string>& argv, const std::string& ready, const std::string& log) {
