@@ -383,6 +383,33 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
                            ? fs::path(c.j.contains("out") ? c.resolve(c.get<std::string>("out", ""))
                                                           : "runs/" + kind + "_" + fs::path(config_path).stem().string())
                            : fs::path(out_override);
+  // Before any work (they failed after the training stage, or poisoned the data for the next run):
+  // an out folder inside a data folder, whose report plots and videos would be read as frames, and a
+  // model without a readout, which the experiments train or prime.
+  {
+    std::error_code e;
+    const fs::path o = fs::weakly_canonical(fs::absolute(out, e), e);
+    for (const char* key : {"train", "test", "prime", "pretrain"}) {
+      if (!c.j.contains(key)) continue;
+      for (const std::string& p : c.paths(key)) {
+        if (!fs::is_directory(p, e)) continue;
+        const fs::path d = fs::weakly_canonical(p, e);
+        auto di = d.begin(), oi = o.begin();
+        for (; di != d.end() && oi != o.end() && *di == *oi; ++di, ++oi) {
+        }
+        if (!d.empty() && di == d.end())
+          throw UsageError(fmt::format("the output folder {} is inside the data folder {} of key '{}': its plots "
+                                       "and videos would be read as that data's frames — choose an \"out\" (or "
+                                       "--out) outside it",
+                                       out.string(), p, key));
+      }
+    }
+    const Topology topo = build_topology(parse_spec(model_spec, config_path + " (key 'model')"));
+    if (std::none_of(topo.layers.begin(), topo.layers.end(), [](const auto& l) { return l.readout_side > 0; }))
+      c.fail("model", "the model has no readout (enable_readout is 0 on every layer), and the experiment " +
+                          std::string(kind == "exp1" ? "trains" : "primes") +
+                          " the readouts — enable a readout in the spec");
+  }
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec || !fs::is_directory(out))

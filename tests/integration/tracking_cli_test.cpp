@@ -571,6 +571,10 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
       {{{"test", {seq + "/frames"}}}, "key 'test': " , 2},
       {{{"train", {seq + "/frames"}}}, "has no labels — this stage needs labeled sequences", 2},
       {{{"model_overrides", {{"unit_type", "complex"}}}}, "only supported for simple units", 1},
+      // Found after the training stage (an out inside the test data), or never (inside the training
+      // data, whose next run then read the report's plots as frames); a model without a readout.
+      {{{"out", seq + "/exp"}}, "is inside the data folder", 2},
+      {{{"model_overrides", {{"enable_readout", {0, 0}}}}}, "key 'model': the model has no readout", 2},
   };
   for (const Case& k : cases) {
     nlohmann::json c = good;
@@ -581,6 +585,7 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
     EXPECT_NE(r.out.find(k.part), std::string::npos) << r.out;
     EXPECT_EQ(r.out.find("internal error"), std::string::npos) << r.out;
     EXPECT_FALSE(fs::exists(dir + "/out")) << c.dump();
+    EXPECT_FALSE(fs::exists(seq + "/exp")) << c.dump();
   }
   nlohmann::json c2 = good;
   c2.erase("train");
