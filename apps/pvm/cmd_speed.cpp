@@ -55,24 +55,44 @@ std::string cpu_model() {
   return "unknown CPU";
 }
 
+std::string exe_dir() {
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string(".") : self.parent_path().string();
+}
+
+}  // namespace
+
+std::string find_zoo_model(const std::string& arg) {
+  if (arg.empty() || arg.find('/') != std::string::npos) return "";
+  const std::string name = arg.size() > 5 && arg.ends_with(".json") ? arg : arg + ".json";
+  const std::string dir = exe_dir();
+  for (const fs::path& base : {fs::path("model_zoo"), fs::path(dir) / "../model_zoo", fs::path(dir) / "../../model_zoo",
+                               fs::path(dir) / "../share/pvm/model_zoo"}) {
+    std::error_code ec;
+    if (fs::is_regular_file(base / name, ec)) return (base / name).string();
+  }
+  return "";
+}
+
+namespace {
+
 // A model argument: a spec file, or a name from model_zoo/ (beside the current folder or the binary).
-std::string resolve_model(const std::string& arg, const std::string& exe_dir) {
+std::string resolve_model(const std::string& arg) {
   if (looks_like_snapshot(arg))
     throw UsageError("--model " + arg + " is a snapshot — bench-speed builds a fresh network from a model spec; give "
                      "the spec (pvm info " + arg + " names its model)");
   if (fs::exists(arg)) return arg;
+  const std::string zoo = find_zoo_model(arg);
+  if (!zoo.empty()) return zoo;
   const std::string name = arg.size() > 5 && arg.ends_with(".json") ? arg : arg + ".json";
-  for (const fs::path& base : {fs::path("model_zoo"), fs::path(exe_dir) / "../model_zoo",
-                               fs::path(exe_dir) / "../../model_zoo", fs::path(exe_dir) / "../share/pvm/model_zoo"}) {
-    if (fs::exists(base / name)) return (base / name).string();
-  }
   throw UsageError("--model " + arg + ": no such spec file, and no " + name +
                    " in model_zoo/ — give a path to a model spec JSON");
 }
 
 constexpr int kMaxThreads = 1024;
 
-int run_speed(SpeedOptions o, const std::string& exe_dir) {
+int run_speed(SpeedOptions o) {
   if (!(o.seconds > 0 && o.seconds <= 60) || o.repeats < 1 || o.repeats > 1000)
     throw UsageError("--seconds must be in (0, 60] and --repeats in 1..1000");
   if (!o.kernels.empty() && !set_kernels(o.kernels)) {
@@ -97,7 +117,7 @@ int run_speed(SpeedOptions o, const std::string& exe_dir) {
   if (o.models.empty()) o.models.push_back("paper_green_ball");
   std::vector<ModelSpec> specs;
   for (const auto& m : o.models) {
-    const std::string path = resolve_model(m, exe_dir);
+    const std::string path = resolve_model(m);
     std::error_code ec;
     if (!o.json_out.empty() && fs::exists(o.json_out, ec) && fs::equivalent(o.json_out, path, ec))
       throw UsageError("--json " + o.json_out + " is the model spec --model " + m +
@@ -380,9 +400,7 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
   sub->add_option("--json", o->json_out, "also write the figures as JSON to this file");
   out.push_back({sub, [o, hidden] {
                    o->hidden_given = hidden->count() > 0;
-                   std::error_code ec;
-                   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-                   return run_speed(*o, ec ? std::string(".") : self.parent_path().string());
+                   return run_speed(*o);
                  }});
 }
 

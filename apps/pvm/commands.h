@@ -34,5 +34,8 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out);
 void add_serve_commands(CLI::App& app, std::vector<Subcommand>& out);
 // cmd_speed.cpp: bench-speed.
 void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out);
+// A model argument that is not a file: the model_zoo spec of that name (beside the current folder or
+// the binary; ".json" optional), or "" when there is none. `pvm info`, `train --model`, bench-speed.
+std::string find_zoo_model(const std::string& arg);
 
 }  // namespace pvm

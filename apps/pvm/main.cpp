@@ -253,7 +253,14 @@ int main(int argc, char** argv) {
     };
     if (*train) serve_options_need_a_server(train_listen, train_token, sopt);
     if (*track) serve_options_need_a_server(track_listen, track_token, ksopt);
-    if (*info) return cmd_info(info_path, info_json);
+    // A model-zoo name for a spec that is not a file (pvm info paper_green_ball), as bench-speed takes.
+    auto zoo_or_path = [](const std::string& arg) {
+      std::error_code ec;
+      if (arg.empty() || std::filesystem::exists(arg, ec)) return arg;
+      const std::string zoo = pvm::find_zoo_model(arg);
+      return zoo.empty() ? arg : zoo;
+    };
+    if (*info) return cmd_info(zoo_or_path(info_path), info_json);
     if (*bench) return pvm::cmd_bench(bopt);
     if (*experiment) return pvm::cmd_experiment(exp_kind, exp_config, exp_out);
     if (*track)
@@ -280,6 +287,7 @@ int main(int argc, char** argv) {
                               ": give a number of worker threads >= 1 (0, or leave it out, for all cores)");
       topt.progress = !no_progress;
       topt.snapshot_every_given = snapshot_every->count() > 0;
+      topt.model_path = zoo_or_path(topt.model_path);
       return pvm::run_train_served(topt, sopt);
     }
   } catch (const pvm::Interrupted& e) {

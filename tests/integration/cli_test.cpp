@@ -107,6 +107,19 @@ TEST(Cli, InfoReferenceGreenBall) {
   EXPECT_EQ(j["units"], 350);
   EXPECT_EQ(j["totals"]["predictor_params"], 20372477);
   EXPECT_EQ(j["totals"]["readout_params"], 1873796);
+  // A model-zoo name, as bench-speed takes one (pvm info and train --model said "does not exist"),
+  // from any folder (found beside the binary).
+  r = pvm("info reference_experiment1_green_ball");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("20,372,477"), std::string::npos);
+  const std::string dir = temp_dir("zoo_name");
+  std::string out;
+  EXPECT_EQ(run_command("cd " + dir + " && " + kPvm + " train --model tiny --data " + make_frames("zoo_frames", 4) +
+                            " --steps 2 --out " + dir + "/r",
+                        out),
+            0)
+      << out;
+  EXPECT_EQ(pvm("info nosuch_model_xyz").code, 1);
 }
 
 TEST(Cli, TrainWritesLogAndSnapshotAndResumesBitIdentically) {
