@@ -195,7 +195,8 @@ void check_config(const Config& c, const std::string& kind) {
   std::vector<std::string> tracker_names;
   const std::string tracker_list = c.get<std::string>("trackers", kDefaultTrackers);
   try {
-    tracker_names = split_list(tracker_list);
+    // "" benchmarks the experiment's own snapshots only, without baselines.
+    if (!tracker_list.empty()) tracker_names = split_list(tracker_list);
   } catch (const UsageError& e) {
     c.fail("trackers", e.what());
   }
@@ -335,6 +336,15 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
     }
     const int64_t done = snapshot_step(fin.string());
     if (done == target) {
+      // Finished, but a snapshot the later stages read is gone (it was reported reusable, and the next
+      // stage failed on the missing file).
+      for (int64_t s : t.snapshot_at) {
+        const fs::path snap = dir / fmt::format("snapshot_{:010d}.pvm", s);
+        if (s != target && !fs::exists(snap, ec))
+          throw UsageError(fmt::format("{} in {} is finished but its snapshot {} is missing — delete {} to run it "
+                                       "again",
+                                       what, dir.string(), snap.filename().string(), dir.string()));
+      }
       std::printf("   (reusing %s: %s is at step %lld)\n", what.c_str(), fin.c_str(), static_cast<long long>(done));
       return 0;
     }
@@ -360,10 +370,24 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
 
 }  // namespace
 
+static int run_experiment(const std::string& kind, const std::string& config_path, const std::string& out_override);
+
 int cmd_experiment(const std::string& kind, const std::string& config_path, const std::string& out_override) {
   // SIGINT / SIGTERM: a training stage stops at a step boundary and writes its snapshot (run again to
   // continue it); a benchmark stage stops at a frame and leaves nothing (run again to redo it).
   StopSignals stop;
+  try {
+    return run_experiment(kind, config_path, out_override);
+  } catch (const Interrupted& e) {
+    std::fprintf(stderr,
+                 "pvm experiment: stopped by %s — the finished stages are kept; run the same command again to "
+                 "continue it\n",
+                 e.signal() == SIGTERM ? "SIGTERM" : "SIGINT");
+    return 128 + e.signal();
+  }
+}
+
+static int run_experiment(const std::string& kind, const std::string& config_path, const std::string& out_override) {
   const std::set<std::string> common = {"model", "model_overrides", "seed", "threads", "snapshots", "test",
                                         "trackers", "settle", "protocol", "resolution", "jobs", "out",
                                         "reference_baselines", "description"};
@@ -442,7 +466,7 @@ int cmd_experiment(const std::string& kind, const std::string& config_path, cons
     if (const int rc = run_stage(t, "training", model_spec); rc != 0) return stage_stopped(rc, "training");
     BenchOptions b = bench_options(c, out / "bench");
     b.trackers = baselines;
-    for (int64_t s : snaps) b.trackers += ",pvm:" + snapshot_name(s, last, out / "train");
+    for (int64_t s : snaps) b.trackers += (b.trackers.empty() ? "pvm:" : ",pvm:") + snapshot_name(s, last, out / "train");
     std::printf("\n== benchmarking %zu snapshot(s) and the baselines\n", snaps.size());
     return cmd_bench(b);
   }

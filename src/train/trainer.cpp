@@ -192,7 +192,9 @@ int run_train(const TrainOptions& opt) {
                             (!opt.data.empty() && (run.value("data", nlohmann::json()) == nlohmann::json(opt.data) ||
                                                    run.value("data_as_given", nlohmann::json()) ==
                                                        nlohmann::json(opt.data))));
-  if (!opt.resume_path.empty() && !continue_position && run.contains("frames_delivered") && !opt.data.empty())
+  // (Priming reads other data than the pretraining by design: nothing to say.)
+  if (!opt.resume_path.empty() && !continue_position && run.contains("frames_delivered") && !opt.data.empty() &&
+      !opt.prime)
     std::fprintf(stderr, "pvm train: --data differs from the snapshot's data list; its frames start from the first\n");
   try {
     if (opt.prime && (opt.resume_path.empty() || !opt.supervised))

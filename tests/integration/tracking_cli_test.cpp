@@ -537,6 +537,28 @@ TEST(TrackingCli, OneBenchOrExperimentAtATimeInAFolder) {
   EXPECT_EQ(pvm::test::signal_and_wait(epid, SIGINT), 130) << slurp(dir + "/ebg.txt");
 }
 
+// "trackers": "" benchmarks the experiment's own snapshots without baselines (it was refused as an
+// empty entry); a finished training stage whose listed snapshot is gone is not reused (it was, and the
+// benchmark then failed on the missing file).
+TEST(TrackingCli, ExperimentWithoutBaselinesAndAMissingSnapshot) {
+  const std::string seq = make_labeled("exp_nobase_seq", 12, 0);
+  const std::string dir = temp_dir("exp_nobase");
+  const nlohmann::json c = {{"model", source_path("model_zoo/tiny.json")}, {"snapshots", {5, 10}}, {"train", {seq}},
+                            {"test", {seq}}, {"trackers", ""}, {"threads", 1}};
+  std::ofstream(dir + "/c.json") << c.dump();
+  Result r = pvm_cmd("experiment exp1 --config " + dir + "/c.json --out " + dir + "/e");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream f(dir + "/e/bench/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(f);
+  ASSERT_EQ(s["trackers"].size(), 2u) << s.dump();
+  for (const auto& t : s["trackers"]) EXPECT_EQ(t["tracker"].get<std::string>().rfind("pvm:", 0), 0u) << t.dump();
+  fs::remove(dir + "/e/train/snapshot_0000000005.pvm");
+  r = pvm_cmd("experiment exp1 --config " + dir + "/c.json --out " + dir + "/e");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is finished but its snapshot snapshot_0000000005.pvm is missing"), std::string::npos)
+      << r.out;
+}
+
 // Every key is checked before the training stage (which takes hours on the shipped configs), and
 // nothing is created for a config that fails; these were internal errors, silent runs or late errors.
 TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
