@@ -242,12 +242,19 @@ int cmd_bench(const BenchOptions& o) {
                          "that differ (e.g. copy one to another name)");
     }
   }
-  for (size_t k = 0; k < trackers.size(); ++k)
-    if (auto* p = dynamic_cast<PvmTracker*>(trackers[k].get()); p && p->readout_untrained())
+  for (size_t k = 0; k < trackers.size(); ++k) {
+    auto* p = dynamic_cast<PvmTracker*>(trackers[k].get());
+    if (p && p->has_no_readout())
+      std::fprintf(stderr,
+                   "pvm bench: warning: %s has no readout (enable_readout is 0 on every layer), so it will find "
+                   "nothing — benchmark a model with a readout\n",
+                   names[k].c_str());
+    else if (p && p->readout_untrained())
       std::fprintf(stderr,
                    "pvm bench: warning: %s was never trained with --supervised — its readout is untrained, so it "
                    "will find nothing (train it with `pvm train --supervised`, or prime it with --prime)\n",
                    names[k].c_str());
+  }
   // Everything is written into a staging folder inside --out, which replaces the earlier outputs only
   // once the whole run has succeeded: a run never leaves stale or half-written results beside new ones.
   const fs::path out_final = o.out_dir;
@@ -512,7 +519,12 @@ static void check_track_options(const TrackOptions& o) {
 
 // As pvm bench warns: a readout never taught finds "the target" in every frame, at one place.
 static void warn_if_readout_untrained(const PvmTracker& tracker, const std::string& snapshot) {
-  if (tracker.readout_untrained())
+  if (tracker.has_no_readout())
+    std::fprintf(stderr,
+                 "pvm track: warning: %s has no readout (enable_readout is 0 on every layer), so its boxes mean "
+                 "nothing — track with a model that has one\n",
+                 snapshot.c_str());
+  else if (tracker.readout_untrained())
     std::fprintf(stderr,
                  "pvm track: warning: %s was never trained with --supervised — its readout is untrained, so its "
                  "boxes mean nothing (train it with `pvm train --supervised`, or prime it with --prime)\n",

@@ -26,6 +26,13 @@ class PvmTracker : public Tracker {
   bool readout_untrained() const {
     return loaded_.run.is_object() && loaded_.run.contains("readout_trained") && !loaded_.run["readout_trained"].get<bool>();
   }
+  // True when the model has no readout at all (enable_readout 0 on every layer): it tracks nothing, and
+  // no training can change that.
+  bool has_no_readout() const {
+    for (const auto& l : loaded_.net->topology().layers)
+      if (l.readout_side > 0) return false;
+    return true;
+  }
   int settle_steps() const { return settle_; }
   // The combined heatmap of the last tracked frame (CV_8U, the frame's size) and the per-layer maps.
   const cv::Mat& last_heatmap() const { return heat_; }

@@ -629,6 +629,12 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
   std::ofstream(dir + "/b.partial.4194000.3.csv") << "stale";
   const std::string live = dir + "/b.partial." + std::to_string(getpid()) + ".0.csv";
   std::ofstream(live) << "live";
+  // A model without any readout: said so (the advice to train it with --supervised could not work).
+  const std::string noro = derived_spec("tiny", {{"enable_readout", {0, 0}}}, dir);
+  ASSERT_EQ(pvm("train --model " + noro + " --data " + frames + " --steps 3 --out " + dir + "/noro").code, 0);
+  r = pvm("track --snapshot " + dir + "/noro/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/n.csv");
+  EXPECT_NE(r.out.find("has no readout (enable_readout is 0 on every layer)"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("--supervised"), std::string::npos) << r.out;
   // A snapshot whose readout was never taught tracks nothing: said, as pvm bench says it.
   r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --max-frames 2 --out " + dir + "/b.csv");
   EXPECT_EQ(r.code, 0) << r.out;
