@@ -31,13 +31,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
-execute_process(COMMAND git describe --always --dirty --tags
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} OUTPUT_VARIABLE PVM_GIT_VERSION
-                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT PVM_GIT_VERSION)
-  set(PVM_GIT_VERSION "unknown")
-endif()
-
 # One static library per area (DESIGN.md layers); data flows spec -> topology -> unit -> network -> train.
 function(pvm_area name)
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/${name}/*.cpp)
@@ -47,10 +40,17 @@ function(pvm_area name)
 endfunction()
 
 pvm_area(spec nlohmann_json::nlohmann_json fmt::fmt)
-# The git description goes into one generated source (pvm::git_version()), so a new commit recompiles
-# that file only, not everything that includes a pvm header.
-configure_file(${CMAKE_SOURCE_DIR}/cmake/git_version.cpp.in ${CMAKE_BINARY_DIR}/generated/git_version.cpp @ONLY)
-target_sources(pvm_spec PRIVATE ${CMAKE_BINARY_DIR}/generated/git_version.cpp)
+# The git description goes into one generated source (pvm::git_version()), rewritten at every build
+# when it changes (a new commit, an edit: cmake/git_version.cmake), so that it recompiles that file
+# only, not everything that includes a pvm header.
+set(PVM_GIT_VERSION_CPP ${CMAKE_BINARY_DIR}/generated/git_version.cpp)
+set(PVM_GIT_VERSION_ARGS -DSRC=${CMAKE_SOURCE_DIR}/cmake/git_version.cpp.in -DDST=${PVM_GIT_VERSION_CPP}
+    -DDIR=${CMAKE_SOURCE_DIR} -P ${CMAKE_SOURCE_DIR}/cmake/git_version.cmake)
+execute_process(COMMAND ${CMAKE_COMMAND} ${PVM_GIT_VERSION_ARGS})
+add_custom_target(pvm_git_version COMMAND ${CMAKE_COMMAND} ${PVM_GIT_VERSION_ARGS}
+                  BYPRODUCTS ${PVM_GIT_VERSION_CPP} COMMENT "git description for pvm --version" VERBATIM)
+target_sources(pvm_spec PRIVATE ${PVM_GIT_VERSION_CPP})
+add_dependencies(pvm_spec pvm_git_version)
 target_compile_definitions(pvm_spec PUBLIC PVM_VERSION="${PROJECT_VERSION}")
 pvm_area(topology pvm_spec)
 pvm_area(unit pvm_topology)

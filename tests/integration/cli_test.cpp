@@ -95,6 +95,20 @@ TEST(Cli, HelpDocumentsSubcommandsAndFlags) {
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 
+// The code version that --version prints and every snapshot records is the tree's when pvm was built,
+// not when the build folder was configured (it was stale after every later commit).
+TEST(Cli, VersionIsTheSourceTreesAtBuildTime) {
+  std::string described;
+  if (run_command("git -C '" + source_path("") + "' describe --always --dirty --tags 2>/dev/null", described) != 0 ||
+      described.empty())
+    GTEST_SKIP() << "not a git checkout";
+  while (!described.empty() && (described.back() == '\n' || described.back() == '\r')) described.pop_back();
+  Result r = pvm("--version");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("(" + described + ")"), std::string::npos)
+      << "pvm --version says " << r.out << " but the tree is " << described << " (rebuild after editing)";
+}
+
 TEST(Cli, InfoReferenceGreenBall) {
   Result r = pvm("info " + source_path("model_zoo/reference_experiment1_green_ball.json"));
   ASSERT_EQ(r.code, 0) << r.out;
