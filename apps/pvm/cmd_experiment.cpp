@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cmd_tracking.h"
+#include "pvm/data_fingerprint.h"
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
 #include "pvm/out_lock.h"
@@ -368,6 +369,69 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
   return run_train(t);
 }
 
+// A benchmark stage whose results were written for the same snapshots (by state hash), data (by
+// fingerprint), trackers, options and pvm build is reused: its folder's stage.json says so, written
+// once the results are in place and removed before they are replaced, so that it never vouches for
+// results it did not see through. Otherwise the stage is run (again); a rerun after a stop goes on at
+// the stage that was stopped instead of redoing every benchmark before it.
+int run_bench_stage(const BenchOptions& b, const std::string& what) {
+  const fs::path dir = b.out_dir, rec = dir / "stage.json";
+  nlohmann::json snapshots = nlohmann::json::object();
+  std::stringstream list(b.trackers);
+  for (std::string item; std::getline(list, item, ',');)
+    if (item.rfind("pvm:", 0) == 0) snapshots[item.substr(4)] = snapshot_state_hash(item.substr(4));
+  const nlohmann::json record = {{"trackers", b.trackers},
+                                 {"snapshots", snapshots},
+                                 {"data", b.data},
+                                 {"data_fingerprint", data_fingerprint(b.data, 0)},
+                                 {"protocol", b.protocol},
+                                 {"resolution", b.resolution},
+                                 {"settle", b.settle},
+                                 {"seed", b.seed},
+                                 {"reference_baselines", b.reference_baselines},
+                                 {"videos", b.videos},
+                                 {"code_version", std::string(PVM_VERSION) + " (" + git_version() + ")"}};
+  std::error_code ec;
+  if (fs::exists(rec, ec)) {
+    nlohmann::json old;
+    try {
+      std::ifstream in(rec);
+      old = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
+    } catch (const nlohmann::json::exception&) {
+      old = nullptr;
+    }
+    if (old == record && fs::exists(dir / "summary.json", ec) && fs::exists(dir / "report.html", ec)) {
+      std::printf("   (reusing %s: %s holds the results of these snapshots, data and options)\n", what.c_str(),
+                  (dir / "summary.json").c_str());
+      return 0;
+    }
+    std::string why = "its record is unreadable";
+    if (old.is_object())
+      for (auto& [k, v] : record.items())
+        if (!old.contains(k) || old[k] != v) {
+          why = k == "snapshots" ? "a snapshot changed" : "'" + k + "' changed";
+          break;
+        }
+    std::printf("   (running %s again: %s since %s)\n", what.c_str(), why.c_str(), rec.c_str());
+    fs::remove(rec, ec);
+    if (ec) throw UsageError("cannot remove " + rec.string() + ": " + ec.message() + " — check the folder");
+  }
+  const int rc = cmd_bench(b);
+  if (rc != 0) return rc;
+  const fs::path tmp = dir / "stage.json.partial";
+  {
+    std::ofstream out(tmp);
+    out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    if (!out) {
+      fs::remove(tmp, ec);
+      throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
+    }
+  }
+  fs::rename(tmp, rec, ec);
+  if (ec) throw UsageError("cannot write " + rec.string() + ": " + ec.message() + " — check the folder");
+  return 0;
+}
+
 }  // namespace
 
 static int run_experiment(const std::string& kind, const std::string& config_path, const std::string& out_override);
@@ -468,7 +532,7 @@ static int run_experiment(const std::string& kind, const std::string& config_pat
     b.trackers = baselines;
     for (int64_t s : snaps) b.trackers += (b.trackers.empty() ? "pvm:" : ",pvm:") + snapshot_name(s, last, out / "train");
     std::printf("\n== benchmarking %zu snapshot(s) and the baselines\n", snaps.size());
-    return cmd_bench(b);
+    return run_bench_stage(b, "benchmark");
   }
 
   // Experiment 2.
@@ -513,7 +577,7 @@ static int run_experiment(const std::string& kind, const std::string& config_pat
       b.trackers += "/final.pvm";
     }
     std::printf("\n== benchmarking rate %g\n", r);
-    code = std::max(code, cmd_bench(b));
+    code = std::max(code, run_bench_stage(b, "benchmark"));
   }
   return code;
 }

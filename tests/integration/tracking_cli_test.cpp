@@ -395,10 +395,27 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   auto j = nlohmann::json::parse(std::ifstream(dir + "/e1/bench/summary.json"));
   EXPECT_EQ(j["trackers"].size(), 4u);  // null, center and two snapshots
   EXPECT_TRUE(fs::exists(dir + "/e1/bench/training.png"));
-  // Running it again reuses the finished training stage.
+  // Running it again reuses the finished training stage, and the benchmark of the same snapshots on the
+  // same data with the same options (it was redone on every run).
+  const auto summary_time = fs::last_write_time(dir + "/e1/bench/summary.json");
   r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("reusing benchmark"), std::string::npos) << r.out;
+  EXPECT_EQ(fs::last_write_time(dir + "/e1/bench/summary.json"), summary_time);
+  // Another option of the benchmark, or other test data, runs it again.
+  nlohmann::json c1s = c1;
+  c1s["settle"] = 3;
+  std::ofstream(dir + "/exp1s.json") << c1s.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1s.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("running benchmark again: 'settle' changed"), std::string::npos) << r.out;
+  std::ofstream(test + "/notes.txt") << "a data file more\n";
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1s.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("running benchmark again: 'data_fingerprint' changed"), std::string::npos) << r.out;
+  fs::remove(test + "/notes.txt");
   // A stage stopped part way (its final.pvm at step 100, as SIGINT leaves it) is continued, bit-exactly;
   // it was once reused as if finished.
   const std::string finished = state_hash_of(dir + "/e1/train/final.pvm");
@@ -408,6 +425,10 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("continuing training from step 100 of 200"), std::string::npos) << r.out;
   EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
+  EXPECT_NE(r.out.find("running benchmark again: "), std::string::npos) << r.out;  // settle 0 again
+  // The same snapshots (state hashes) on the same data: the benchmark just written is reused.
+  const auto again = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  EXPECT_NE(again.out.find("reusing benchmark"), std::string::npos) << again.out;
   // A stage from another configuration is refused, not reused.
   nlohmann::json c1b = c1;
   c1b["snapshots"] = {100, 300};
