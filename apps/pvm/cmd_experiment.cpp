@@ -12,8 +12,10 @@
 #include <iterator>
 #include <set>
 #include <sstream>
+#include <vector>
 
 #include <fmt/format.h>
+#include <xxhash.h>
 #include <nlohmann/json.hpp>
 
 #include "cmd_tracking.h"
@@ -299,6 +301,23 @@ std::string snapshot_state_hash(const std::string& path) {
   return load_network(path, 1, NetworkOptions{.inference_only = true}).meta.value("state_hash", "");
 }
 
+// What changed in a stage's data since its snapshot `snap` was written ("" if nothing, or if the snapshot
+// has no fingerprint): a stage continued or reused on other data (same paths) is not the stage it says.
+std::string stage_data_change(const std::string& snap, const std::vector<std::string>& data) {
+  const LoadedNetwork ln = load_network(snap, 1, NetworkOptions{.inference_only = true});
+  if (!ln.run.contains("data_fingerprint") || !is_data_fingerprint(ln.run["data_fingerprint"])) return "";
+  const nlohmann::json& before = ln.run["data_fingerprint"];
+  std::vector<std::string> abs;
+  for (const std::string& p : data) {
+    std::error_code ec;
+    const fs::path a = p.rfind("camera:", 0) == 0 ? fs::path(p) : fs::absolute(p, ec);
+    abs.push_back(ec ? p : a.string());
+  }
+  const nlohmann::json now =
+      data_fingerprint(abs, before.value("frames_per_cycle", int64_t{0}), fs::path(snap).parent_path().string());
+  return data_fingerprint_change(before, now, data);
+}
+
 // Experiments are long: a stage whose final snapshot exists is reused, and one that was stopped part
 // way (its final.pvm short of the last step) is continued bit-exactly, so a stopped experiment goes on
 // by running the same command again. A stage folder from another configuration is refused (delete the
@@ -336,6 +355,10 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
       }
     }
     const int64_t done = snapshot_step(fin.string());
+    if (const std::string change = stage_data_change(fin.string(), t.data); !change.empty())
+      throw UsageError(fmt::format("{} in {} was trained on its data as it was, and {} — restore the data, or "
+                                   "delete {} to run the stage again on the data as it is now",
+                                   what, dir.string(), change, dir.string()));
     if (done == target) {
       // Finished, but a snapshot the later stages read is gone (it was reported reusable, and the next
       // stage failed on the missing file).
@@ -369,8 +392,23 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
   return run_train(t);
 }
 
+// A hash of the running pvm executable: two builds of one commit with other edits ("-dirty") or
+// other compilers are told apart, which the code version alone does not do.
+std::string executable_hash() {
+  std::ifstream in("/proc/self/exe", std::ios::binary);
+  if (!in) return "unknown";
+  XXH3_state_t* h = XXH3_createState();
+  XXH3_64bits_reset(h);
+  std::vector<char> buf(1 << 20);
+  while (in.read(buf.data(), static_cast<std::streamsize>(buf.size())) || in.gcount() > 0)
+    XXH3_64bits_update(h, buf.data(), static_cast<size_t>(in.gcount()));
+  const uint64_t v = XXH3_64bits_digest(h);
+  XXH3_freeState(h);
+  return fmt::format("{:016x}", v);
+}
+
 // A benchmark stage whose results were written for the same snapshots (by state hash), data (by
-// fingerprint), trackers, options and pvm build is reused: its folder's stage.json says so, written
+// fingerprint), trackers, options and pvm build (code version and executable) is reused: its folder's stage.json says so, written
 // once the results are in place and removed before they are replaced, so that it never vouches for
 // results it did not see through. Otherwise the stage is run (again); a rerun after a stop goes on at
 // the stage that was stopped instead of redoing every benchmark before it.
@@ -390,7 +428,8 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
                                  {"seed", b.seed},
                                  {"reference_baselines", b.reference_baselines},
                                  {"videos", b.videos},
-                                 {"code_version", std::string(PVM_VERSION) + " (" + git_version() + ")"}};
+                                 {"code_version", std::string(PVM_VERSION) + " (" + git_version() + ")"},
+                                 {"executable", executable_hash()}};
   std::error_code ec;
   if (fs::exists(rec, ec)) {
     nlohmann::json old;

@@ -429,6 +429,22 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   // The same snapshots (state hashes) on the same data: the benchmark just written is reused.
   const auto again = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
   EXPECT_NE(again.out.find("reusing benchmark"), std::string::npos) << again.out;
+  // Its training data changed since (same paths): the stage is neither reused nor continued on it (it
+  // was reused, or continued on the new data from its first frame, as the configured run).
+  std::ofstream(train + "/notes.txt") << "a file more in the training data\n";
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("training in " + dir + "/e1/train was trained on its data as it was, and"), std::string::npos)
+      << r.out;
+  fs::copy_file(dir + "/e1/train/snapshot_0000000100.pvm", dir + "/e1/train/final.pvm",
+                fs::copy_options::overwrite_existing);
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("frame, video and label files now"), std::string::npos) << r.out;
+  fs::remove(train + "/notes.txt");
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
   // A stage from another configuration is refused, not reused.
   nlohmann::json c1b = c1;
   c1b["snapshots"] = {100, 300};
