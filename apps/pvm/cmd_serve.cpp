@@ -33,6 +33,8 @@ struct RenderOptions {
 
 int cmd_render(const RenderOptions& o) {
   if (o.settle < 0) throw UsageError("--settle must be >= 1 (or leave it out for the spec's settle_steps)");
+  // Signals are seen between frames: a frame of billions of steps could not be stopped.
+  if (o.settle > 1000) throw UsageError(fmt::format("--settle {}: at most 1000 steps per frame (the paper uses 4)", o.settle));
   if (o.png_every < 0) throw UsageError("--png-every must be a positive frame interval (0 = no stills)");
   if (!(o.fps >= 1 && o.fps <= 240)) throw UsageError("--fps must be in [1, 240] frames per second");
   if (o.threads < 0)
@@ -49,6 +51,22 @@ int cmd_render(const RenderOptions& o) {
   }
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
+  // The video and the stills go beside each other; inside a folder of input frames they would be read as
+  // frames by the next run, and stills named like the frames replaced them.
+  {
+    std::error_code ec;
+    if (fs::is_directory(o.data, ec)) {
+      const fs::path d = fs::weakly_canonical(o.data, ec);
+      const fs::path where = fs::weakly_canonical(fs::absolute(out, ec).parent_path(), ec);
+      auto jt = where.begin();
+      bool inside = true;
+      for (auto it = d.begin(); it != d.end() && inside; ++it, ++jt)
+        inside = !it->empty() ? (jt != where.end() && *it == *jt) : true;
+      if (inside)
+        throw UsageError("--out " + o.out + " is inside the --data folder " + o.data +
+                         " — its video and stills would be read as frames; write them elsewhere");
+    }
+  }
   LoadedNetwork ln = load_network(o.snapshot, o.threads);
   Network& net = *ln.net;
   // As the tracker (§3.5): learning off, forward passes, features and the recurrent state go on.
@@ -101,6 +119,9 @@ int cmd_render(const RenderOptions& o) {
     vw.write(m);
     if (o.png_every > 0 && i % o.png_every == 0) {
       const fs::path png = out.parent_path() / fmt::format("{}_{:06d}.png", out.stem().string(), i);
+      std::error_code ec;
+      if (fs::exists(png, ec) && (fs::equivalent(png, o.data, ec) || fs::equivalent(png, o.snapshot, ec)))
+        throw UsageError("the still " + png.string() + " would replace an input — choose another --out name");
       if (!cv::imwrite(still_files.add(png.string()), m))
         throw UsageError("cannot write " + png.string() + " — check the folder and its free space");
       ++stills;

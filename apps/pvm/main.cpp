@@ -112,11 +112,14 @@ int main(int argc, char** argv) {
   auto* snapshot_every =
       train->add_option("--snapshot-every", topt.snapshot_every,
                         "write a snapshot every K steps (default 100000; a resumed run keeps its snapshot's)");
-  train->add_option("--log-every", topt.log_every, "log (CSV, plain progress lines) every K steps (default 1000)");
+  auto* log_every = train->add_option("--log-every", topt.log_every,
+                                      "log (CSV, plain progress lines) every K steps (default 1000; a resumed run "
+                                      "keeps its snapshot's)");
   train->add_flag("--frozen", topt.frozen, "run with learning frozen: forward passes and features only");
-  train->add_flag("--supervised", topt.supervised,
+  auto* supervised_flag = train->add_flag("--supervised,!--no-supervised", topt.supervised,
                   "train the readouts too, on labeled sequences (--data: OTB, VOT, TLD, zip export, CSV or pvm "
-                  "format): Experiment 1 with a new model, the predictor learning as its schedule says");
+                  "format): Experiment 1 with a new model, the predictor learning as its schedule says (a resumed run "
+                  "goes on as its snapshot's did: --no-supervised trains a supervised one on without the labels)");
   auto* supervised_rate = train->add_option("--supervised-rate", topt.supervised_rate_override,
                                             "readout learning rate (default: the spec's supervised_rate)");
   train->add_flag("--prime", topt.prime,
@@ -287,6 +290,8 @@ int main(int argc, char** argv) {
                               ": give a number of worker threads >= 1 (0, or leave it out, for all cores)");
       topt.progress = !no_progress;
       topt.snapshot_every_given = snapshot_every->count() > 0;
+      topt.log_every_given = log_every->count() > 0;
+      topt.supervised_given = supervised_flag->count() > 0;
       topt.model_path = zoo_or_path(topt.model_path);
       return pvm::run_train_served(topt, sopt);
     }

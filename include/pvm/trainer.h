@@ -59,10 +59,15 @@ struct TrainOptions {
   bool snapshot_every_given = true;
   std::vector<int64_t> snapshot_at;  // also write snapshot_<N>.pvm when the step count reaches each N
   int64_t log_every = 1000;
+  // False: --log-every was not given, and a resumed run keeps its snapshot's interval.
+  bool log_every_given = true;
   bool frozen = false;  // run with learning frozen (forward passes and features only)
   // Supervised readout training on labeled sequences (§5.1): the readouts learn at supervised_rate
   // (the spec's, or supervised_rate_override when >= 0) against teaching heatmaps of the boxes.
   bool supervised = false;
+  // False: neither --supervised nor --no-supervised was given, and a resumed run goes on as its
+  // snapshot's did (a supervised one supervised).
+  bool supervised_given = true;
   double supervised_rate_override = -1.0;
   // Experiment 2 priming (§4.3, needs --resume and --supervised): the predictor is frozen for good
   // (no update at all, no schedule), only the readouts learn.

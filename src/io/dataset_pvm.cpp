@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <system_error>
+#include <vector>
 
 #include "pvm/dataset.h"
 #include "pvm/errors.h"
@@ -95,9 +96,17 @@ void write_pvm_sequence(const std::string& dir, const std::string& name, const s
     fs::create_directories(tmp / "frames");
     for (size_t i = 0; i < frames.size(); ++i) {
       fs::path f = tmp / "frames" / fmt::format("{:06d}.png", i);
+      // Encoded in memory and written by us, so that a short write (a full disk, a file size limit) is
+      // an error: imwrite reported success for PNGs cut off part way.
       bool ok = false;
       try {
-        ok = cv::imwrite(f.string(), frames[i]);
+        std::vector<uchar> png;
+        if (cv::imencode(".png", frames[i], png)) {
+          std::ofstream out(f, std::ios::binary | std::ios::trunc);
+          out.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
+          out.close();
+          ok = static_cast<bool>(out);
+        }
       } catch (const cv::Exception&) {
         ok = false;
       }

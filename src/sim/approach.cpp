@@ -202,6 +202,8 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--size {} is outside 16..1024 — use 96 (the paper's)", o.size));
   if (o.settle < 0)
     throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (0, or leaving it out, means the spec's)", o.settle));
+  if (o.settle > 1000)  // signals are seen between frames: a frame of billions of steps could not be stopped
+    throw UsageError(fmt::format("--settle {}: at most 1000 steps per frame (the paper uses 4)", o.settle));
   if (o.videos < 0)
     throw UsageError(fmt::format("--videos {} is negative — give the number of trials to film", o.videos));
   if (!(o.time_limit > 0 && o.time_limit <= 3600))
@@ -221,6 +223,11 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                          sanitize_file_name(o.trackers[a]) +
                          "_trial000.mp4') — their videos would overwrite each other; rename one snapshot");
   for (const auto& n : o.trackers) trackers.push_back(build(n, o));
+  // A snapshot without any readout finds nothing: every trial would fail (it ran them all, 0 %, exit 0).
+  for (size_t k = 0; k < trackers.size(); ++k)
+    if (auto* p = dynamic_cast<PvmTracker*>(trackers[k].get()); p && p->has_no_readout())
+      throw UsageError("--tracker " + o.trackers[k] + ": its model has no readout (enable_readout is 0 on every "
+                       "layer), so it can find no ball — steer with a snapshot of a model with a readout");
   std::error_code ec;
   // Another command's results use the same file names (bench: summary.json, summary.csv).
   if (fs::exists(fs::path(o.out) / "report.html", ec) || fs::is_directory(fs::path(o.out) / "results", ec))

@@ -12,6 +12,7 @@
 #include "pvm/rng.h"
 #include "pvm/sim.h"
 #include "pvm/sim_tools.h"
+#include "pvm/out_lock.h"
 #include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
@@ -81,9 +82,14 @@ nlohmann::json stretches(const std::vector<bool>& flag) {
 nlohmann::json run_synth(const SynthOptions& o) {
   validate(o);
   // "runs/x/" is the folder runs/x (its staging folder must sit beside it, not inside).
-  fs::path out = fs::path(o.out).lexically_normal();
-  if (!out.has_filename() && out.has_parent_path()) out = out.parent_path();
+  // Absolute first: "--out ." or ".." named no folder to stage beside, and the staging folder went
+  // inside the output, which publishing then removed with everything in it.
   std::error_code ec;
+  fs::path out = fs::absolute(fs::path(o.out), ec).lexically_normal();
+  if (ec) out = fs::path(o.out).lexically_normal();
+  if (!out.has_filename() && out.has_parent_path()) out = out.parent_path();
+  if (!out.has_filename())
+    throw UsageError(fmt::format("--out {}: is the root folder — choose a folder for the sequences", o.out));
   if (fs::exists(out, ec) && !is_synth_output(out)) {
     throw UsageError(
         fmt::format("--out {}: exists and is not a `pvm synth` output (no manifest.json of format "
@@ -103,6 +109,9 @@ nlohmann::json run_synth(const SynthOptions& o) {
   hidden.insert(0, 1, '.');
   hidden += ".pvm-synth-partial";
   const fs::path tmp = out.parent_path() / hidden;
+  // One synth at a time per --out: a second one removed the first one's staging folder, and the first
+  // then published a manifest of sequences that were gone.
+  OutLock lock(out.parent_path().string(), hidden + ".lock", "pvm synth (into " + o.out + ")");
   fs::remove_all(tmp, ec);
   fs::create_directories(tmp, ec);
   if (ec)
@@ -222,6 +231,8 @@ nlohmann::json run_synth(const SynthOptions& o) {
       if (!f)
         throw DataError(fmt::format("{}: cannot be written — check free disk space", (tmp / "manifest.json").string()));
     }
+    // A signal while the last sequence was written: nothing is published.
+    StopSignals::throw_if_received("nothing was written to --out (an earlier output there is as it was)");
     std::error_code rec;
     if (fs::exists(out)) fs::remove_all(out, rec);
     if (!rec) fs::rename(tmp, out, rec);

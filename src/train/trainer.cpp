@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -116,7 +117,8 @@ struct LogRow {
 
 }  // namespace
 
-int run_train(const TrainOptions& opt) {
+int run_train(const TrainOptions& given) {
+  TrainOptions opt = given;  // a resumed run's own settings fill in what was not given (below)
   if (opt.model_path.empty() == opt.resume_path.empty())
     throw UsageError("give exactly one of --model MODEL.json (a new model) or --resume SNAPSHOT (continue one)");
   if (opt.steps <= 0) throw UsageError("--steps must be a positive number of steps to run");
@@ -140,6 +142,17 @@ int run_train(const TrainOptions& opt) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
     net = std::move(ln.net);
     run = ln.run;
+    // A supervised run goes on supervised unless --no-supervised says otherwise (it went on without its
+    // labels, and its readouts stopped learning, without a word).
+    if (!opt.supervised_given && run.value("supervised", false) && !opt.supervised) {
+      opt.supervised = true;
+      std::fprintf(stderr, "pvm train: %s is from a supervised run, which goes on supervised (--no-supervised: "
+                   "without the labels)\n", opt.resume_path.c_str());
+    }
+    // And logs at its own interval unless --log-every is given.
+    if (!opt.log_every_given && run.contains("log_every") && run["log_every"].is_number_integer() &&
+        run["log_every"].get<int64_t>() > 0)
+      opt.log_every = run["log_every"].get<int64_t>();
     // Paths that are not UTF-8 are stored as JSON with U+FFFD in "data", and byte for byte in "data_hex".
     if (run.contains("data_hex")) run["data"] = decode_data_hex(run["data_hex"]);
     if (data.empty() && run.contains("data")) {
@@ -300,6 +313,42 @@ int run_train(const TrainOptions& opt) {
     if (first != header)
       throw UsageError(csv_path.string() + " is the log of another model (its columns are not this run's) — resume "
                        "into another --out, or move that log away");
+    // Rows past the resumed snapshot's step (the run went on after it, e.g. a periodic snapshot resumed
+    // after a crash) describe steps this run does again: they are dropped, so that the log has each
+    // step once, in order. The log is rewritten whole (a temporary file renamed over it).
+    const int64_t from = net->steps_done();
+    std::vector<std::string> keep;
+    size_t dropped = 0;
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty()) continue;
+      char* end = nullptr;
+      const long long step = std::strtoll(line.c_str(), &end, 10);
+      if (end != line.c_str() && step > from) {
+        ++dropped;
+        continue;
+      }
+      keep.push_back(line);
+    }
+    in.close();
+    if (dropped > 0) {
+      const fs::path tmp = fs::path(opt.out_dir) / ".train_log.csv.rewind";
+      {
+        std::ofstream out(tmp, std::ios::trunc);
+        out << header << "\n";
+        for (const std::string& l : keep) out << l << "\n";
+        if (!out) {
+          std::error_code ec;
+          fs::remove(tmp, ec);
+          throw UsageError("cannot rewrite " + csv_path.string() + " — check the folder and the free space");
+        }
+      }
+      std::error_code ec;
+      fs::rename(tmp, csv_path, ec);
+      if (ec) throw UsageError("cannot rewrite " + csv_path.string() + ": " + ec.message());
+      std::fprintf(stderr, "pvm train: %s had %zu row(s) past step %lld, where %s was written; they are dropped (this "
+                   "run does those steps again)\n", csv_path.c_str(), dropped, static_cast<long long>(from),
+                   opt.resume_path.c_str());
+    }
   }
   std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);
   if (!csv) throw UsageError("cannot write " + csv_path.string() + " — choose a writable --out");
@@ -320,6 +369,7 @@ int run_train(const TrainOptions& opt) {
     r["data_fingerprint"] = fingerprint;
     r["supervised"] = opt.supervised;
     r["snapshot_every"] = snapshot_every;
+    r["log_every"] = opt.log_every;
     // Whether the readouts were ever taught (this run or one it continues): an untrained readout
     // tracks nothing, which `pvm bench` warns about.
     r["readout_trained"] = run.value("readout_trained", false) || opt.supervised;
@@ -468,6 +518,11 @@ int run_train(const TrainOptions& opt) {
   const int sig = stop.signal();
   try {
     last_snapshot = snapshot("final.pvm");
+    // A run that ends on a periodic step writes that snapshot too (a later resume replaces final.pvm,
+    // and a run in chunks of the interval kept no periodic snapshot at all).
+    const int64_t at = net->steps_done();
+    if (at == last && at > first && at % snapshot_every == 0)
+      snapshot(fmt::format("snapshot_{:010d}.pvm", at));
   } catch (const Error&) {
     // No snapshot of this run at all (a full disk): its new log describes nothing that can be resumed,
     // so it goes too, and the output folder if this run made it.

@@ -787,3 +787,40 @@ TEST(CliBadInput, SigintDuringSnapshotWritesStopsCleanlyWithAValidSnapshot) {
 }
 
 }  // namespace
+
+namespace {
+
+// Render's outputs never land among its inputs: inside the --data folder its video and stills were read
+// as frames by the next run, and stills named like the input images replaced them. --settle is bounded
+// (signals are seen between frames).
+TEST(CliBadInput, RenderKeepsItsOutputsAwayFromItsInputs) {
+  const std::string frames = make_frames("render_inputs", 4);
+  const std::string dir = temp_dir("render_inputs_run");
+  ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames + " --steps 3 --out " +
+                dir + "/t")
+                .code,
+            0);
+  const std::string snap = dir + "/t/final.pvm";
+  Result r = pvm("render --snapshot " + snap + " --data " + frames + " --out " + frames + "/sub/r.mp4");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is inside the --data folder"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(frames + "/sub"));
+  // A single image, and a still of the same name as it.
+  fs::create_directories(dir + "/img");
+  fs::copy_file(frames + "/f0000.png", dir + "/img/m_000000.png");
+  const std::string before = slurp(dir + "/img/m_000000.png");
+  r = pvm("render --snapshot " + snap + " --data " + dir + "/img/m_000000.png --out " + dir +
+          "/img/m.mp4 --png-every 1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("would replace an input"), std::string::npos) << r.out;
+  EXPECT_EQ(slurp(dir + "/img/m_000000.png"), before);
+  EXPECT_FALSE(fs::exists(dir + "/img/m.mp4"));
+  for (const std::string& cmd : {"render --snapshot " + snap + " --data " + frames + " --out " + dir + "/s.mp4",
+                                "track --snapshot " + snap + " --data " + frames + " --out " + dir + "/s.csv"}) {
+    r = pvm(cmd + " --settle 1001");
+    EXPECT_EQ(r.code, 2) << cmd << ": " << r.out;
+    EXPECT_NE(r.out.find("--settle 1001: at most 1000 steps per frame"), std::string::npos) << r.out;
+  }
+}
+
+}  // namespace

@@ -104,6 +104,17 @@ TEST(SimCli, SynthWritesLabeledSequencesThatLoadAndAreDeterministic) {
   r = pvm_cmd("synth --scenes 1 --frames 4 --size 32 --seed 3 --out " + a + " --no-progress --camera robot");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(pvm::load_sequences(a).size(), 1u);
+  // From inside it, as "--out .": its staging folder went inside the output, which publishing removed
+  // with everything in it (exit 1, the folder empty).
+  std::string out;
+  ASSERT_EQ(run_command("cd " + a + " && " + std::string(PVM_EXE) +
+                            " synth --scenes 2 --frames 4 --size 32 --seed 5 --out . --no-progress",
+                        out),
+            0)
+      << out;
+  EXPECT_EQ(pvm::load_sequences(a).size(), 2u);
+  EXPECT_FALSE(fs::exists(dir + "/.a.pvm-synth-partial"));
+  EXPECT_FALSE(fs::exists(a + "/..pvm-synth-partial"));
 }
 
 TEST(SimCli, SynthOutputFeedsBenchAndSupervisedTraining) {
@@ -226,6 +237,21 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker pvm:/nonexistent/x.pvm --trials 1 --out " + out);
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.out.find("x.pvm"), std::string::npos) << r.out;
+  // A snapshot of a model without any readout can find no ball: refused before any trial (it ran them
+  // all, 0 %, exit 0).
+  {
+    const std::string d = temp_dir("approach_noro");
+    nlohmann::json tiny = read_json(pvm::test::source_path("model_zoo/tiny.json"));
+    tiny["enable_readout"] = {0, 0};
+    std::ofstream(d + "/noro.json") << tiny.dump();
+    ASSERT_EQ(pvm_cmd("synth --scenes 1 --frames 4 --size 32 --out " + d + "/seq --no-progress").code, 0);
+    Result t = pvm_cmd("train --model " + d + "/noro.json --data " + d + "/seq/ball_handheld_s1_000/frames --steps 2 --out " + d + "/t");
+    ASSERT_EQ(t.code, 0) << t.out;
+    r = pvm_cmd("approach --tracker pvm:" + d + "/t/final.pvm --trials 1 --out " + out);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("its model has no readout"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(out));
+  }
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;

@@ -109,14 +109,17 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   auto info = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/exp2/final.pvm").out);
   EXPECT_EQ(info["learning"]["predictor_frozen"], true);
   EXPECT_DOUBLE_EQ(info["learning"]["readout_lr"].get<double>(), 0.02);
-  // Misuse is a clear error. A supervised run resumed without --supervised reads its labeled data as
-  // frames, which fails with the reason and the hint.
+  // A supervised run resumed without --supervised goes on supervised; with --no-supervised it reads its
+  // labeled data as frames, which fails with the reason and the hint.
   r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --steps 5 --out " + dir + "/w");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("goes on supervised"), std::string::npos) << r.out;
+  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --no-supervised --steps 5 --out " + dir + "/w2");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("the snapshot's run was supervised: give --supervised to continue it"), std::string::npos)
       << r.out;
-  EXPECT_FALSE(fs::exists(dir + "/w"));
-  r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
+  EXPECT_FALSE(fs::exists(dir + "/w2"));
+  r = pvm_cmd("train --resume " + dir + "/init/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--prime needs"), std::string::npos) << r.out;
   r = pvm_cmd("train --model " + tiny + " --supervised --data " + seq + "/frames --steps 5 --out " + dir + "/y");
@@ -743,6 +746,55 @@ TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("--supervised turns learning on again"), std::string::npos) << r.out;
   EXPECT_NE(params(dir + "/h/final.pvm"), params(dir + "/f/final.pvm"));
+}
+
+}  // namespace
+
+namespace {
+
+std::vector<long long> log_steps(const std::string& csv_path) {
+  std::ifstream in(csv_path);
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<long long> steps;
+  while (std::getline(in, line))
+    if (!line.empty()) steps.push_back(std::stoll(line.substr(0, line.find(','))));
+  return steps;
+}
+
+// A resumed run goes on as the snapshot's did: supervised (it went on unsupervised without a word),
+// at its log interval; a resume from a periodic snapshot drops the log rows past it (they were
+// repeated); a run ending on a periodic step writes that snapshot too (only final.pvm had it, which
+// the next resume replaced).
+TEST(TrackingCli, ResumedRunsGoOnAsTheirSnapshotsDid) {
+  const std::string seq = make_labeled("resume_as_seq", 30, 0);
+  const std::string dir = temp_dir("resume_as");
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  const std::string common = " --supervised-rate 0.05 --data " + seq;
+  Result r = pvm_cmd("train --model " + tiny + " --supervised" + common + " --steps 40 --snapshot-every 20 --out " +
+                     dir + "/whole");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/whole/snapshot_0000000020.pvm"));
+  EXPECT_TRUE(fs::exists(dir + "/whole/snapshot_0000000040.pvm")) << "the last step is a periodic one";
+  EXPECT_EQ(state_hash_of(dir + "/whole/snapshot_0000000040.pvm"), state_hash_of(dir + "/whole/final.pvm"));
+
+  r = pvm_cmd("train --model " + tiny + " --supervised" + common + " --steps 30 --snapshot-every 20 --log-every 5 "
+              "--out " + dir + "/part");
+  ASSERT_EQ(r.code, 0) << r.out;
+  // Resumed from the periodic snapshot at step 20, without --supervised or --log-every.
+  r = pvm_cmd("train --resume " + dir + "/part/snapshot_0000000020.pvm --steps 20 --out " + dir + "/part");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("is from a supervised run, which goes on supervised"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("had 2 row(s) past step 20"), std::string::npos) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/part/final.pvm"), state_hash_of(dir + "/whole/final.pvm"));
+  EXPECT_EQ(log_steps(dir + "/part/train_log.csv"), (std::vector<long long>{5, 10, 15, 20, 25, 30, 35, 40}));
+
+  // --no-supervised: the labels are left out, as asked.
+  r = pvm_cmd("train --resume " + dir + "/part/snapshot_0000000020.pvm --no-supervised --data " + seq +
+              "/frames --steps 20 --out " + dir + "/unsup");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.out.find("goes on supervised"), std::string::npos) << r.out;
+  EXPECT_NE(state_hash_of(dir + "/unsup/final.pvm"), state_hash_of(dir + "/whole/final.pvm"));
 }
 
 }  // namespace
