@@ -41,7 +41,9 @@ snaps=""
 for s in "$out"/train/snapshot_*.pvm; do
   [[ -f $s ]] && snaps+="pvm:$s,"
 done
-"$pvm" bench --trackers "${snaps}pvm:$out/train/final.pvm,null,center,csrt,gt_perturbed,hs" \
+# The last step is a periodic one when --steps is a multiple of the interval: its snapshot is final.pvm's twin.
+[[ -f $(printf '%s/train/snapshot_%010d.pvm' "$out" "$steps") ]] || snaps+="pvm:$out/train/final.pvm,"
+"$pvm" bench --trackers "${snaps}null,center,csrt,gt_perturbed,hs" \
   --data "$out/synth_test" --out "$out/bench" --videos
 echo
 

@@ -34,7 +34,7 @@ struct RenderOptions {
 int cmd_render(const RenderOptions& o) {
   if (o.settle < 0) throw UsageError("--settle must be >= 1 (or leave it out for the spec's settle_steps)");
   // Signals are seen between frames: a frame of billions of steps could not be stopped.
-  if (o.settle > 1000) throw UsageError(fmt::format("--settle {}: at most 1000 steps per frame (the paper uses 4)", o.settle));
+  if (o.settle > 100000) throw UsageError(fmt::format("--settle {}: at most 100000 steps per frame (the paper uses 4)", o.settle));
   if (o.png_every < 0) throw UsageError("--png-every must be a positive frame interval (0 = no stills)");
   if (!(o.fps >= 1 && o.fps <= 240)) throw UsageError("--fps must be in [1, 240] frames per second");
   if (o.threads < 0)

@@ -61,8 +61,8 @@ void check_resolution_and_settle(int resolution, int settle) {
   if (settle < 0)
     throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (0, or leaving it out, means the spec's)", settle));
   // Signals are seen between frames: a frame of billions of steps could not be stopped.
-  if (settle > 1000)
-    throw UsageError(fmt::format("--settle {}: at most 1000 steps per frame (the paper uses 4)", settle));
+  if (settle > 100000)
+    throw UsageError(fmt::format("--settle {}: at most 100000 steps per frame (the paper uses 4)", settle));
 }
 
 std::unique_ptr<Tracker> build_tracker(const std::string& name, const BenchOptions& o) {

@@ -202,8 +202,8 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--size {} is outside 16..1024 — use 96 (the paper's)", o.size));
   if (o.settle < 0)
     throw UsageError(fmt::format("--settle {}: give the steps per frame, >= 1 (0, or leaving it out, means the spec's)", o.settle));
-  if (o.settle > 1000)  // signals are seen between frames: a frame of billions of steps could not be stopped
-    throw UsageError(fmt::format("--settle {}: at most 1000 steps per frame (the paper uses 4)", o.settle));
+  if (o.settle > 100000)  // signals are seen between frames: a frame of billions of steps could not be stopped
+    throw UsageError(fmt::format("--settle {}: at most 100000 steps per frame (the paper uses 4)", o.settle));
   if (o.videos < 0)
     throw UsageError(fmt::format("--videos {} is negative — give the number of trials to film", o.videos));
   if (!(o.time_limit > 0 && o.time_limit <= 3600))

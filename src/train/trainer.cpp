@@ -194,6 +194,26 @@ int run_train(const TrainOptions& given) {
   const bool out_existed = fs::exists(opt.out_dir, exists_ec);
   ensure_writable_dir(opt.out_dir);
   OutLock out_lock(opt.out_dir, ".pvm-train.lock", "pvm train");
+  // A new model into a folder that holds an earlier run's snapshots: its final.pvm and some of its
+  // periodic snapshots were replaced, the others stayed beside the new run's (a benchmark of the folder
+  // mixed two runs), and its log was cut.
+  if (opt.resume_path.empty()) {
+    std::error_code ec;
+    std::string earlier;
+    for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (n == "final.pvm" || (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm")) {
+        earlier = n;
+        if (n == "final.pvm") break;
+      }
+    }
+    if (!earlier.empty()) {
+      out_lock.release();
+      throw UsageError("--out " + opt.out_dir + " holds an earlier run (" + earlier + ") — continue it with --resume " +
+                       (fs::path(opt.out_dir) / earlier).string() +
+                       ", choose another --out for the new model, or delete that folder first");
+    }
+  }
 
   const ModelSpec& spec = net->spec();
   std::unique_ptr<Feed> feed;

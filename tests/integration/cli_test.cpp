@@ -221,7 +221,7 @@ TEST(Cli, SameStateHashForOneTwoThreeThreadsOnRealVideo) {
     const int steps = spec == big ? 200 : 400;
     std::string hashes[3];
     for (int t = 1; t <= 3; ++t) {
-      std::string out = dir + "/t" + std::to_string(t);
+      std::string out = dir + (spec == big ? "/big" : "/tiny") + std::to_string(t);
       Result r = pvm("train --model " + spec + " --data " + video + " --steps " + std::to_string(steps) +
                      " --threads " + std::to_string(t) + " --out " + out);
       ASSERT_EQ(r.code, 0) << r.out;
@@ -817,9 +817,9 @@ TEST(CliBadInput, RenderKeepsItsOutputsAwayFromItsInputs) {
   EXPECT_FALSE(fs::exists(dir + "/img/m.mp4"));
   for (const std::string& cmd : {"render --snapshot " + snap + " --data " + frames + " --out " + dir + "/s.mp4",
                                 "track --snapshot " + snap + " --data " + frames + " --out " + dir + "/s.csv"}) {
-    r = pvm(cmd + " --settle 1001");
+    r = pvm(cmd + " --settle 100001");
     EXPECT_EQ(r.code, 2) << cmd << ": " << r.out;
-    EXPECT_NE(r.out.find("--settle 1001: at most 1000 steps per frame"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("--settle 100001: at most 100000 steps per frame"), std::string::npos) << r.out;
   }
 }
 

@@ -752,6 +752,11 @@ TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
 
 namespace {
 
+std::string slurp_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
 std::vector<long long> log_steps(const std::string& csv_path) {
   std::ifstream in(csv_path);
   std::string line;
@@ -795,6 +800,16 @@ TEST(TrackingCli, ResumedRunsGoOnAsTheirSnapshotsDid) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(r.out.find("goes on supervised"), std::string::npos) << r.out;
   EXPECT_NE(state_hash_of(dir + "/unsup/final.pvm"), state_hash_of(dir + "/whole/final.pvm"));
+
+  // A new model into a folder of an earlier run is refused and the folder left as it was (its final.pvm
+  // and some periodic snapshots were replaced, the others stayed beside the new run's, the log cut).
+  const std::string kept = state_hash_of(dir + "/whole/final.pvm");
+  const std::string log = slurp_file(dir + "/whole/train_log.csv");
+  r = pvm_cmd("train --model " + tiny + " --data " + seq + "/frames --seed 2 --steps 10 --out " + dir + "/whole");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds an earlier run (final.pvm) — continue it with --resume"), std::string::npos) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/whole/final.pvm"), kept);
+  EXPECT_EQ(slurp_file(dir + "/whole/train_log.csv"), log);
 }
 
 }  // namespace
