@@ -15,6 +15,7 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -25,6 +26,7 @@
 #include "pvm/pvm_tracker.h"
 #include "pvm/scoring.h"
 #include "pvm/serve.h"
+#include "pvm/spec.h"
 #include "pvm/staging_folder.h"
 #include "pvm/stop_signals.h"
 
@@ -327,6 +329,40 @@ int cmd_bench(const BenchOptions& o) {
   if (error) std::rethrow_exception(error);
 
   write_report(so.out_dir, reports, protocol, protocol == Protocol::kPvm ? o.resolution : 96);
+  {
+    // What was benchmarked, so that the results can be traced and redone: the build, the data, the
+    // options, and each snapshot by path and state hash (tracker names drop the folders).
+    const fs::path sp = fs::path(so.out_dir) / "summary.json";
+    std::ifstream in(sp);
+    nlohmann::json j = nlohmann::json::parse(in);
+    in.close();
+    nlohmann::json run = {{"code_version", std::string(PVM_VERSION) + " (" + git_version() + ")"},
+                          {"protocol", o.protocol},
+                          {"resolution", o.resolution},
+                          {"seed", o.seed},
+                          {"reference_baselines", o.reference_baselines},
+                          {"data", nlohmann::json::array()},
+                          {"snapshots", nlohmann::json::array()}};
+    for (const std::string& d : o.data) {
+      std::error_code e;
+      const fs::path a = fs::absolute(d, e);
+      run["data"].push_back(e ? d : a.string());
+    }
+    for (const auto& tr : trackers)
+      if (const auto* p = dynamic_cast<const PvmTracker*>(tr.get())) {
+        std::error_code e;
+        const fs::path a = fs::absolute(p->snapshot_path(), e);
+        run["snapshots"].push_back({{"tracker", p->name()},
+                                    {"path", e ? p->snapshot_path() : a.string()},
+                                    {"state_hash", p->snapshot_state_hash()},
+                                    {"training_steps", p->training_steps()},
+                                    {"settle", p->settle_steps()}});
+      }
+    j["run"] = run;
+    std::ofstream out(sp, std::ios::trunc);
+    out << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    if (!out) throw UsageError("cannot write " + sp.string() + " — check the folder and its free space");
+  }
   if (o.videos) {
     const fs::path vdir = fs::path(so.out_dir) / "videos";
     fs::create_directories(vdir);

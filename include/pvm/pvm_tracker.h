@@ -34,6 +34,9 @@ class PvmTracker : public Tracker {
     return true;
   }
   int settle_steps() const { return settle_; }
+  // What was loaded: the snapshot's path as given and its state hash (metadata), for provenance.
+  const std::string& snapshot_path() const { return path_; }
+  std::string snapshot_state_hash() const { return loaded_.meta.value("state_hash", ""); }
   // The combined heatmap of the last tracked frame (CV_8U, the frame's size) and the per-layer maps.
   const cv::Mat& last_heatmap() const { return heat_; }
   const std::vector<cv::Mat>& last_layer_maps() const { return layer_maps_; }
@@ -42,6 +45,7 @@ class PvmTracker : public Tracker {
  private:
   LoadedNetwork loaded_;
   std::string name_;
+  std::string path_;
   int settle_ = 1;
   int64_t training_steps_ = 0;
   cv::Mat input_;

@@ -10,7 +10,7 @@
 namespace pvm {
 
 PvmTracker::PvmTracker(const std::string& snapshot_path, int settle, int threads)
-    : loaded_(load_network(snapshot_path, threads, NetworkOptions{.inference_only = true})) {
+    : loaded_(load_network(snapshot_path, threads, NetworkOptions{.inference_only = true})), path_(snapshot_path) {
   Network& net = *loaded_.net;
   // §3.5: on load every learning rate is zero; forward passes and features go on.
   net.learning().frozen = true;

@@ -397,6 +397,13 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   EXPECT_TRUE(fs::exists(dir + "/e1/train/final.pvm"));
   auto j = nlohmann::json::parse(std::ifstream(dir + "/e1/bench/summary.json"));
   EXPECT_EQ(j["trackers"].size(), 4u);  // null, center and two snapshots
+  // What was benchmarked: each snapshot by path and state hash, the data, the options, the build.
+  ASSERT_EQ(j["run"]["snapshots"].size(), 2u) << j["run"].dump();
+  EXPECT_EQ(j["run"]["snapshots"][0]["path"], dir + "/e1/train/snapshot_0000000100.pvm");
+  EXPECT_EQ(j["run"]["snapshots"][0]["state_hash"], state_hash_of(dir + "/e1/train/snapshot_0000000100.pvm"));
+  EXPECT_EQ(j["run"]["snapshots"][1]["training_steps"], 200);
+  EXPECT_EQ(j["run"]["data"][0], test);
+  EXPECT_NE(j["run"]["code_version"].get<std::string>().find(PVM_VERSION), std::string::npos);
   EXPECT_TRUE(fs::exists(dir + "/e1/bench/training.png"));
   // Running it again reuses the finished training stage, and the benchmark of the same snapshots on the
   // same data with the same options (it was redone on every run).
