@@ -295,7 +295,11 @@ Scene make_scene(const SceneOptions& o) {
 
   // Distractors: other shapes, other colours, free to be pushed around.
   const int nd = o.distractors >= 0 ? o.distractors : rng.integer(3, 6);
-  sc.distractors = nd;
+  sc.distractors = 0;  // those placed (one that finds no free spot is left out)
+  // The target's colour, which no distractor may share (an orange box beside the orange box target).
+  const Rgb target_rgb = o.target == TargetKind::kBall  ? green
+                         : o.target == TargetKind::kBox ? Rgb{0.95, 0.45, 0.05}
+                                                        : Rgb{0.1, 0.3, 0.9};
   for (int i = 0; i < nd; ++i) {
     const int type = rng.integer(0, 3);
     const double s = rng.uniform(0.07, 0.2);
@@ -312,7 +316,15 @@ Scene make_scene(const SceneOptions& o) {
     }
     if (!ok) continue;
     taken.push_back({dx, dy, s * 1.5});
-    const Rgb c = jitter(rng, kDistractorColors[rng.integer(0, 9)], 0.06);
+    ++sc.distractors;
+    // A colour near the target's is replaced by the next in the list (no other draw: the ball's scenes,
+    // whose distractor colours are all far from green, are as they were).
+    int ci = rng.integer(0, 9);
+    auto near_target = [&](const Rgb& k) {
+      return std::hypot(k.r - target_rgb.r, k.g - target_rgb.g, k.b - target_rgb.b) < 0.3;
+    };
+    while (near_target(kDistractorColors[ci])) ci = (ci + 1) % 10;
+    const Rgb c = jitter(rng, kDistractorColors[ci], 0.06);
     std::string geom;
     double z = s;
     switch (type) {

@@ -187,3 +187,35 @@ TEST(SimErrors, BadModelNamesTheElement) {
 }
 
 }  // namespace
+
+namespace {
+
+// No distractor shares the target's colour (an orange box beside the orange box target, a blue
+// cylinder beside the blue one), and the scene counts the distractors it placed.
+TEST(SimScene, DistractorsNeverWearTheTargetsColour) {
+  struct Target {
+    pvm::sim::TargetKind kind;
+    double r, g, b;
+  };
+  for (const Target t : {Target{pvm::sim::TargetKind::kBox, 0.95, 0.45, 0.05}, Target{pvm::sim::TargetKind::kCylinder, 0.1, 0.3, 0.9},
+                         Target{pvm::sim::TargetKind::kBall, 0.12, 0.62, 0.16}}) {
+    for (uint64_t seed = 1; seed <= 40; ++seed) {
+      pvm::sim::SceneOptions o;
+      o.seed = seed;
+      o.target = t.kind;
+      const pvm::sim::Scene sc = pvm::sim::make_scene(o);
+      int placed = 0;
+      for (size_t at = sc.mjcf.find("<geom name=\"distractor"); at != std::string::npos;
+           at = sc.mjcf.find("<geom name=\"distractor", at + 1)) {
+        ++placed;
+        const size_t q = sc.mjcf.find("rgba=\"", at) + 6;
+        double r = 0, g = 0, b = 0;
+        ASSERT_EQ(std::sscanf(sc.mjcf.c_str() + q, "%lf %lf %lf", &r, &g, &b), 3);
+        EXPECT_GT(std::hypot(r - t.r, g - t.g, b - t.b), 0.15) << "seed " << seed << ": " << r << " " << g << " " << b;
+      }
+      EXPECT_EQ(placed, sc.distractors) << "seed " << seed;
+    }
+  }
+}
+
+}  // namespace
