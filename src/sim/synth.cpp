@@ -40,7 +40,8 @@ void validate(const SynthOptions& o) {
                     "projected box of the whole object)",
                     o.label));
   }
-  if (!(o.fps >= 1 && o.fps <= 1000)) throw UsageError(fmt::format("--fps {} is outside 1..1000", o.fps));
+  // At most one frame per physics step (2 ms).
+  if (!(o.fps >= 1 && o.fps <= 500)) throw UsageError(fmt::format("--fps {} is outside 1..500", o.fps));
 }
 
 bool is_synth_output(const fs::path& p) {

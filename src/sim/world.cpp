@@ -160,7 +160,11 @@ bool World::robot_touches_target() const {
 
 void World::apply_script() {
   const double t = d_->time;
-  const double dt = 1.0 / scene_.options.fps;
+  // This frame's simulated interval (step_frame): [t, t + dt), whole physics steps.
+  const double steps_per_frame = 1.0 / (scene_.options.fps * m_->opt.timestep);
+  const double dt = static_cast<double>(std::max(1L, std::lround((frame_ + 1) * steps_per_frame) -
+                                                         std::lround(frame_ * steps_per_frame))) *
+                    m_->opt.timestep;
   // Lights: start from the model's values each frame, then apply every event that covers t.
   for (int l = 0; l < m_->nlight; ++l) {
     double f = 1.0, ox = 0, oy = 0;
@@ -180,10 +184,11 @@ void World::apply_script() {
     m_->light_pos[3 * l + 0] = light_base_pos_[3 * l + 0] + ox;
     m_->light_pos[3 * l + 1] = light_base_pos_[3 * l + 1] + oy;
   }
-  // Pushes: a velocity kick to the target in the frame its time falls in.
+  // Pushes: a velocity kick to the target in the frame whose interval its time falls in (one frame
+  // always: the intervals tile time; a window of 1 / fps after the event missed frames 34 ms apart).
   if (target_qvel_ >= 0) {
     for (const auto& e : scene_.events) {
-      if (e.kind != "push" || t < e.t || t >= e.t + dt) continue;
+      if (e.kind != "push" || e.t < t || e.t >= t + dt) continue;
       d_->qvel[target_qvel_ + 0] = e.p2 * std::cos(e.p1);
       d_->qvel[target_qvel_ + 1] = e.p2 * std::sin(e.p1);
     }
@@ -282,7 +287,12 @@ void World::step_frame() {
   apply_script();
   if (autopilot_) autopilot();
   move_handheld();
-  const int n = std::max(1, static_cast<int>(std::lround(1.0 / (scene_.options.fps * m_->opt.timestep))));
+  // Frame k ends at the physics step nearest k / fps, so that simulated time keeps to the frame rate
+  // (whole steps of the same count per frame ran 34 ms frames at 30 fps, and every rate above 500 at
+  // one 2 ms step) and event times map to the frames the manifest names.
+  const double steps_per_frame = 1.0 / (scene_.options.fps * m_->opt.timestep);
+  const long end = std::lround((frame_ + 1) * steps_per_frame);
+  const int n = static_cast<int>(std::max(1L, end - std::lround(frame_ * steps_per_frame)));
   bumped_ = false;
   for (int i = 0; i < n; ++i) {
     mj_step(m_, d_);

@@ -219,3 +219,22 @@ TEST(SimScene, DistractorsNeverWearTheTargetsColour) {
 }
 
 }  // namespace
+
+namespace {
+
+// Simulated time keeps to the frame rate at any --fps (whole steps of one count per frame ran 34 ms
+// frames at 30 fps, and 2 ms frames at every rate above 500).
+TEST(SimWorld, FramesKeepToTheFrameRate) {
+  for (const double fps : {20.0, 30.0, 7.0, 300.0, 500.0}) {
+    pvm::sim::SceneOptions o;
+    o.seed = 3;
+    o.fps = fps;
+    o.duration = 2.0;
+    pvm::sim::World w(pvm::sim::make_scene(o));
+    const int frames = static_cast<int>(fps * 1.5);
+    for (int k = 0; k < frames; ++k) w.step_frame();
+    EXPECT_NEAR(w.time(), frames / fps, 0.0011) << fps << " fps";
+  }
+}
+
+}  // namespace
