@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "pvm/errors.h"
+#include "pvm/frames.h"
 
 namespace pvm {
 
@@ -89,19 +90,9 @@ class PendingFile {
   // (an AVI's header is rewritten in place even when its frames were cut off) is an error.
   void check_video(long frames_written) const {
     if (temp_.empty() || direct_ || frames_written <= 0) return;
-    cv::VideoCapture cap(temp_, cv::CAP_FFMPEG);
-    bool whole = cap.isOpened();
-    if (whole) {
-      const double n = cap.get(cv::CAP_PROP_FRAME_COUNT);
-      whole = !(n > 0 && n < static_cast<double>(frames_written));
-      cv::Mat last;
-      if (whole && frames_written > 1) whole = cap.set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(frames_written - 1));
-      if (whole) whole = cap.read(last) && !last.empty();
-    }
-    if (!whole)
-      throw DataError("cannot write the video " + target_ + ": the file written cannot be read back" +
-                      (cap.isOpened() ? " whole" : "") + " (is the disk full, or a file-size limit set?) — " +
-                      "free some space or choose another path");
+    if (!video_reads_back(temp_, frames_written))
+      throw DataError("cannot write the video " + target_ + ": the file written cannot be read back whole (is the "
+                      "disk full, or a file-size limit set?) — free some space or choose another path");
   }
   void commit_video(long frames_written) {
     if (committed_) return;

@@ -35,6 +35,11 @@ std::unique_ptr<FrameSource> open_frame_source(const std::string& path);
 // frame_10.png); otherwise in name (byte) order. Every reader of image folders uses it.
 void sort_frame_files(std::vector<std::string>& files);
 
+// Whether a video just written with `frames_written` frames reads back whole: it opens, its header
+// claims no fewer frames, and its last frame decodes (a full disk or a file-size limit cuts a video
+// off, and cv::VideoWriter says nothing; AVI headers claim frames that are not there).
+bool video_reads_back(const std::string& path, long frames_written);
+
 // Interpolation used to bring frames to the model input (§3.4: training uses cubic).
 enum class Resize { kCubic, kLinear, kArea, kNearest };
 

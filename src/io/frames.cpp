@@ -622,4 +622,15 @@ std::string FrameStream::describe() const {
                      m.cached ? "cached in memory" : "decoded on each cycle");
 }
 
+bool video_reads_back(const std::string& path, long frames_written) {
+  if (frames_written <= 0) return true;
+  cv::VideoCapture cap(path, cv::CAP_FFMPEG);
+  if (!cap.isOpened()) return false;
+  const double n = cap.get(cv::CAP_PROP_FRAME_COUNT);
+  if (n > 0 && n < static_cast<double>(frames_written)) return false;
+  if (frames_written > 1 && !cap.set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(frames_written - 1))) return false;
+  cv::Mat last;
+  return cap.read(last) && !last.empty();
+}
+
 }  // namespace pvm

@@ -11,6 +11,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "pvm/dataset.h"
+#include "pvm/frames.h"
 #include "pvm/pvm_tracker.h"
 #include "pvm/rng.h"
 #include "pvm/scoring.h"
@@ -114,6 +115,7 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
   tracker.begin_sequence(seq);
   ApproachController ctl(opt.gains);
   cv::VideoWriter vw;
+  long video_frames = 0;
   const int scale = std::max(1, 384 / std::max(W, 1));
 
   TrialResult res;
@@ -162,6 +164,7 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
           throw DataError("cannot write the video " + video + " — check the folder and codec support");
       }
       vw.write(big);
+      ++video_frames;
     }
     world.step_frame();
     ++res.frames;
@@ -171,6 +174,14 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
     }
   }
   res.time = res.success ? world.time() : opt.time_limit;
+  // Read back before it counts (a full disk or a file-size limit cut it off, and it was kept, exit 0).
+  if (vw.isOpened()) {
+    vw.release();
+    if (!video_reads_back(video, video_frames))
+      throw DataError("cannot write the trial video " + std::filesystem::path(video).filename().string() +
+                      " of --out: the file written cannot be read back whole (is the disk "
+                      "full, or a file-size limit set?) — free some space, or film fewer trials (--videos)");
+  }
   return res;
 }
 

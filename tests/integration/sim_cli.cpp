@@ -319,3 +319,26 @@ TEST(SimCli, SynthAndApproachStoppedBySignalLeaveNothing) {
   EXPECT_FALSE(fs::exists(out + "/.pvm-approach-partial"));
   EXPECT_EQ(slurp(fs::path(out) / "trials.csv"), before);
 }
+
+namespace {
+
+// A file-size limit (or a full disk) cuts the outputs off: synth's PNG frames and approach's videos
+// were kept, exit 0; now the run fails, names the file, and leaves nothing.
+TEST(SimCli, ShortWritesFailAndLeaveNothing) {
+  const std::string dir = temp_dir("sim_short");
+  Result r;
+  r.code = run_command("bash -c 'ulimit -f 4; exec " + std::string(PVM_EXE) + " synth --scenes 1 --frames 6 --size 64 " +
+                           "--out " + dir + "/s --no-progress'",
+                       r.out);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find(".png: cannot be written"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/s"));
+  r.code = run_command("bash -c 'ulimit -f 100; exec " + std::string(PVM_EXE) + " approach --tracker gt --trials 1 " +
+                           "--size 96 --time-limit 3 --videos 1 --no-progress --out " + dir + "/a'",
+                       r.out);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("cannot write the trial video gt_trial000.mp4"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/a"));
+}
+
+}  // namespace
