@@ -4,6 +4,8 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 
@@ -91,11 +93,24 @@ nlohmann::json run_synth(const SynthOptions& o) {
   if (!out.has_filename() && out.has_parent_path()) out = out.parent_path();
   if (!out.has_filename())
     throw UsageError(fmt::format("--out {}: is the root folder — choose a folder for the sequences", o.out));
-  if (fs::exists(out, ec) && !is_synth_output(out)) {
+  // An empty folder (made for it) is taken, as approach and bench take one.
+  if (fs::exists(out, ec) && !is_synth_output(out) && !(fs::is_directory(out, ec) && fs::is_empty(out, ec))) {
     throw UsageError(
         fmt::format("--out {}: exists and is not a `pvm synth` output (no manifest.json of format "
                     "pvm-synth) — choose a new folder or remove it",
                     o.out));
+  }
+  // A sequence's frames are held in memory until it is written: refused up front when they cannot fit
+  // (OpenCV ran out of memory part way, "internal error").
+  {
+    const double bytes = static_cast<double>(o.frames) * o.width * o.height * 3;
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+    const double ram = pages > 0 && page > 0 ? static_cast<double>(pages) * page : 0.0;
+    if (ram > 0 && bytes > 0.5 * ram)
+      throw UsageError(fmt::format("--frames {} at {}x{}: a sequence's frames ({:.1f} GB) are held in memory until it "
+                                   "is written, more than half of this machine's {:.1f} GB — render fewer --frames "
+                                   "per scene (and more --scenes), or a smaller --size",
+                                   o.frames, o.width, o.height, bytes / 1e9, ram / 1e9));
   }
   if (out.has_parent_path()) {
     fs::create_directories(out.parent_path(), ec);

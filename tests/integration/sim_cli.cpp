@@ -104,6 +104,10 @@ TEST(SimCli, SynthWritesLabeledSequencesThatLoadAndAreDeterministic) {
   r = pvm_cmd("synth --scenes 1 --frames 4 --size 32 --seed 3 --out " + a + " --no-progress --camera robot");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(pvm::load_sequences(a).size(), 1u);
+  // An empty folder made for it is taken (it was refused as "not a synth output").
+  fs::create_directories(dir + "/empty");
+  ASSERT_EQ(pvm_cmd("synth --scenes 1 --frames 3 --size 16 --out " + dir + "/empty --no-progress").code, 0);
+  EXPECT_EQ(pvm::load_sequences(dir + "/empty").size(), 1u);
   // From inside it, as "--out .": its staging folder went inside the output, which publishing removed
   // with everything in it (exit 1, the folder empty).
   std::string out;
@@ -144,6 +148,8 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
       {"--scenes 1 --frames 10 --size 3x", "--size"},
       {"--scenes 1 --frames 10 --size 4", "--size"},
       {"--scenes 1 --frames 10 --object banana", "--object"},
+      {"--scenes 1 --frames 1000000 --size 1024", "are held in memory until it is written"},
+      {"--scenes 1 --frames 10 --fps 501", "--fps 501 is outside 1..500"},
       {"--scenes 1 --frames 10 --camera drone", "--camera"},
       {"--scenes 1 --frames 10 --label most", "--label"},
   };
