@@ -12,6 +12,8 @@
 // rewind plus a skip within one source (streamed), and frame n is byte-identical in both modes.
 #include "pvm/frames.h"
 
+#include "pvm/dataset.h"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -98,6 +100,44 @@ class ImageListSource : public SourceBase {
   std::string description_;
   std::vector<std::string> files_;
   size_t next_ = 0;
+};
+
+// The sequences of a labeled dataset (a sequence folder of any format, or a folder of them) played one
+// after the other as plain frames, their labels unused: unsupervised training, render and track take
+// the data a supervised run or a benchmark takes.
+class SequenceListSource : public SourceBase {
+ public:
+  SequenceListSource(std::string description, std::vector<Sequence> seqs)
+      : description_(std::move(description)), seqs_(std::move(seqs)) {
+    for (const Sequence& q : seqs_) total_ += q.frame_count;
+  }
+  bool read(cv::Mat& out) override {
+    while (k_ < seqs_.size()) {
+      if (!cur_) cur_ = std::make_unique<SequenceFrames>(seqs_[k_]);
+      if (cur_->next(out)) return true;
+      cur_.reset();
+      ++k_;
+    }
+    return false;
+  }
+  bool skip() override {
+    cv::Mat m;
+    return read(m);
+  }
+  void rewind() override {
+    cur_.reset();
+    k_ = 0;
+  }
+  bool is_live() const override { return false; }
+  std::string describe() const override { return description_; }
+  int64_t estimated_frames() const override { return total_; }
+
+ private:
+  std::string description_;
+  std::vector<Sequence> seqs_;
+  std::unique_ptr<SequenceFrames> cur_;
+  size_t k_ = 0;
+  int64_t total_ = 0;
 };
 
 // One image file, decoded once when opened.
@@ -289,6 +329,19 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
       throw DataError(fmt::format("folder {} cannot be listed ({}) — check its permissions", path, e.code().message()));
     }
     if (files.empty()) {
+      // A labeled dataset (an OTB, VOT, TLD or pvm sequence folder, or a folder of them): its frames.
+      std::vector<Sequence> seqs;
+      try {
+        seqs = load_sequences(path);
+      } catch (const DataError&) {
+        seqs.clear();
+      }
+      if (!seqs.empty()) {
+        int64_t n = 0;
+        for (const Sequence& q : seqs) n += q.frame_count;
+        std::string desc = fmt::format("{} ({} sequence(s), {} frames; labels not used)", path, seqs.size(), n);
+        return std::make_unique<SequenceListSource>(std::move(desc), std::move(seqs));
+      }
       throw DataError(
           fmt::format("folder {} contains no images ({}) — point to a folder of frames, a video file or camera:N", path,
                       kImageExtensionList));

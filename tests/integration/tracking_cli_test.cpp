@@ -45,6 +45,12 @@ std::string slurp(const std::string& path) {
   return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
 }
 
+std::string state_hash_of(const std::string& snap) {
+  Result r = pvm_cmd("info --json " + snap);
+  EXPECT_EQ(r.code, 0) << r.out;
+  return nlohmann::json::parse(r.out).value("state_hash", "");
+}
+
 std::string make_labeled(const std::string& tag, int n, int seed) {
   std::string dir = temp_dir(tag) + "/seq";
   std::vector<cv::Mat> frames;
@@ -109,16 +115,20 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   auto info = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/exp2/final.pvm").out);
   EXPECT_EQ(info["learning"]["predictor_frozen"], true);
   EXPECT_DOUBLE_EQ(info["learning"]["readout_lr"].get<double>(), 0.02);
-  // A supervised run resumed without --supervised goes on supervised; with --no-supervised it reads its
-  // labeled data as frames, which fails with the reason and the hint.
+  // A supervised run resumed without --supervised goes on supervised; with --no-supervised it plays its
+  // labeled data as plain frames (a labeled dataset was refused as "a folder with no images").
   r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --steps 5 --out " + dir + "/w");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("goes on supervised"), std::string::npos) << r.out;
   r = pvm_cmd("train --resume " + dir + "/exp1/final.pvm --no-supervised --steps 5 --out " + dir + "/w2");
-  EXPECT_EQ(r.code, 1) << r.out;
-  EXPECT_NE(r.out.find("the snapshot's run was supervised: give --supervised to continue it"), std::string::npos)
-      << r.out;
-  EXPECT_FALSE(fs::exists(dir + "/w2"));
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("80 frames a cycle"), std::string::npos) << r.out;
+  r = pvm_cmd("train --model " + tiny + " --data " + seq + " --steps 100 --out " + dir + "/plain");
+  EXPECT_EQ(r.code, 0) << r.out;
+  const std::string plain = state_hash_of(dir + "/plain/final.pvm");
+  r = pvm_cmd("train --model " + tiny + " --data " + seq + "/frames --steps 100 --out " + dir + "/plain2");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/plain2/final.pvm"), plain) << "the dataset's frames are its frames folder's";
   r = pvm_cmd("train --resume " + dir + "/init/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--prime needs"), std::string::npos) << r.out;
@@ -372,12 +382,6 @@ TEST(TrackingCli, DataCheckReportsFileAndLine) {
 }  // namespace
 
 namespace {
-
-std::string state_hash_of(const std::string& snap) {
-  Result r = pvm_cmd("info --json " + snap);
-  EXPECT_EQ(r.code, 0) << r.out;
-  return nlohmann::json::parse(r.out).value("state_hash", "");
-}
 
 TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   std::string train = make_labeled("exp_train", 60, 0);
@@ -662,7 +666,7 @@ TEST(TrackingCli, ExperimentConfigsAreCheckedBeforeAnyWork) {
   c2["prime"] = {seq};
   for (const auto& [key, v] : std::vector<std::pair<std::string, nlohmann::json>>{
            {"prime_rates", {-1}}, {"prime_rates", {0.1, "x"}}, {"prime_rates", {0.001, 0.001}}, {"prime_steps", 0},
-           {"prime_steps", 9223372036854775807LL}, {"prime", {seq + "/frames"}}, {"pretrain", {seq}}}) {
+           {"prime_steps", 9223372036854775807LL}, {"prime", {seq + "/frames"}}}) {
     nlohmann::json c = c2;
     c[key] = v;
     std::ofstream(dir + "/c.json") << c.dump();
