@@ -314,7 +314,7 @@ std::string stage_data_change(const std::string& snap, const std::vector<std::st
     abs.push_back(ec ? p : a.string());
   }
   const nlohmann::json now =
-      data_fingerprint(abs, before.value("frames_per_cycle", int64_t{0}), fs::path(snap).parent_path().string());
+      data_fingerprint_as(before, abs, before.value("frames_per_cycle", int64_t{0}), fs::path(snap).parent_path().string());
   return data_fingerprint_change(before, now, data);
 }
 

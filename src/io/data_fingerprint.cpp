@@ -82,8 +82,15 @@ bool under(const fs::path& p, const fs::path& dir) {
 }
 
 // Number, total size and a hash of the relative names and sizes of a folder's data files.
-nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude) {
+bool is_label_file(const fs::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e == ".txt" || e == ".csv" || e == ".json";
+}
+
+nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude, int rules) {
   std::vector<std::pair<std::string, uint64_t>> files;
+  std::vector<std::string> label_paths;  // parallel to files: the path of a label file, else empty
   std::error_code ec;
   const fs::path base = fs::weakly_canonical(dir, ec);
   // The run's output folder inside the data folder is left out (other runs' results there do not
@@ -107,14 +114,22 @@ nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude) {
     if (!skip_exclude && under(canon, exclude)) continue;
     const uint64_t size = e.file_size(fe);
     files.emplace_back(fs::relative(canon, base, fe).generic_string(), fe ? 0 : size);
+    label_paths.push_back(rules >= 3 && is_label_file(e.path()) ? e.path().string() : std::string());
   }
-  std::sort(files.begin(), files.end());
+  std::vector<size_t> order(files.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return files[a] < files[b]; });
   XXH3_state_t* h = XXH3_createState();
   XXH3_64bits_reset(h);
   uint64_t total = 0;
-  for (const auto& [name, size] : files) {
+  for (size_t i : order) {
+    const auto& [name, size] = files[i];
     XXH3_64bits_update(h, name.data(), name.size() + 1);  // with the terminating 0: names cannot run together
     XXH3_64bits_update(h, &size, sizeof size);
+    if (!label_paths[i].empty()) {
+      const std::string content = file_entry(label_paths[i]).value("hash", std::string("unreadable"));
+      XXH3_64bits_update(h, content.data(), content.size() + 1);
+    }
     total += size;
   }
   const uint64_t v = XXH3_64bits_digest(h);
@@ -131,7 +146,7 @@ std::string size_text(uint64_t b) {
 }  // namespace
 
 nlohmann::json data_fingerprint(const std::vector<std::string>& paths, int64_t frames_per_cycle,
-                                const std::string& exclude_dir) {
+                                const std::string& exclude_dir, int rules) {
   std::error_code ec;
   const fs::path exclude = exclude_dir.empty() ? fs::path() : fs::weakly_canonical(exclude_dir, ec);
   nlohmann::json entries = nlohmann::json::array();
@@ -142,14 +157,21 @@ nlohmann::json data_fingerprint(const std::vector<std::string>& paths, int64_t f
     }
     std::error_code e;
     if (fs::is_directory(p, e)) {
-      entries.push_back(folder_entry(p, exclude));
+      entries.push_back(folder_entry(p, exclude, rules));
     } else {
       entries.push_back(file_entry(p));
     }
   }
   // "rules" 2 (18 December 2026): which files of a folder count changed (a training log never, an
-  // output folder holding the data no longer hides it).
-  return {{"frames_per_cycle", frames_per_cycle}, {"entries", entries}, {"rules", 2}};
+  // output folder holding the data no longer hides it). 3 (the same day): a folder's label files count
+  // by their content too.
+  return {{"frames_per_cycle", frames_per_cycle}, {"entries", entries}, {"rules", rules}};
+}
+
+nlohmann::json data_fingerprint_as(const nlohmann::json& before, const std::vector<std::string>& paths,
+                                   int64_t frames_per_cycle, const std::string& exclude_dir) {
+  const int r = before.is_object() ? before.value("rules", 1) : 3;
+  return data_fingerprint(paths, frames_per_cycle, exclude_dir, r == 2 ? 2 : 3);
 }
 
 std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann::json& now,
@@ -174,7 +196,7 @@ std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann
     if (a[i].value("bytes", uint64_t{0}) != b[i].value("bytes", uint64_t{0}))
       return fmt::format("{} is {} now, {} when the snapshot was written", name,
                          size_text(b[i].value("bytes", uint64_t{0})), size_text(a[i].value("bytes", uint64_t{0})));
-    return ka == "folder" ? name + ": files were renamed or replaced since the snapshot was written"
+    return ka == "folder" ? name + ": files were renamed or replaced, or labels edited, since the snapshot was written"
                           : name + ": its content differs from when the snapshot was written";
   }
   const int64_t fa = before.value("frames_per_cycle", int64_t{0}), fb = now.value("frames_per_cycle", int64_t{0});

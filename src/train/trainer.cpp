@@ -245,7 +245,10 @@ int run_train(const TrainOptions& given) {
     }
     fingerprint = data_fingerprint(data, feed->frames_per_cycle(), opt.out_dir);
     if (continue_position && run.contains("data_fingerprint")) {
-      const std::string change = data_fingerprint_change(run["data_fingerprint"], fingerprint, data);
+      // Compared by the rules the snapshot's was made with (recorded by the current ones).
+      const nlohmann::json now =
+          data_fingerprint_as(run["data_fingerprint"], data, feed->frames_per_cycle(), opt.out_dir);
+      const std::string change = data_fingerprint_change(run["data_fingerprint"], now, data);
       if (!change.empty() && opt.data.empty())
         throw DataError(fmt::format(
             "{}: the snapshot's run stopped at frame {} of its data, and {} — continuing it there is the same "

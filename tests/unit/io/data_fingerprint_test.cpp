@@ -14,6 +14,7 @@
 namespace fs = std::filesystem;
 using pvm::data_fingerprint;
 using pvm::data_fingerprint_change;
+using pvm::data_fingerprint_as;
 using pvm::test::temp_dir;
 
 namespace {
@@ -123,6 +124,27 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
   EXPECT_EQ(data_fingerprint_change(older, data_fingerprint(paths, 4, frames), paths), "");
   why = data_fingerprint_change(older, data_fingerprint(paths, 5, frames), paths);
   EXPECT_NE(why.find("5 frames a cycle now, 4 when"), std::string::npos) << why;
+
+  // A label file edited to the same size (its lines reordered: labels now belong to other frames) is
+  // seen (rules 3); a snapshot of rules 2, which counted names and sizes only, is compared by those.
+  {
+    const std::string seq = dir + "/seq";
+    fs::create_directories(seq);
+    write_bytes(seq + "/0.png", 40, 'a');
+    std::ofstream(seq + "/groundtruth_rect.txt") << "1,2,3,4\n5,6,7,8\n";
+    const std::vector<std::string> sp = {seq};
+    const auto labeled = data_fingerprint(sp, 1);
+    const auto labeled2 = data_fingerprint(sp, 1, "", 2);
+    EXPECT_EQ(labeled["rules"], 3);
+    EXPECT_EQ(labeled2["rules"], 2);
+    std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << "5,6,7,8\n1,2,3,4\n";
+    why = data_fingerprint_change(labeled, data_fingerprint(sp, 1), sp);
+    EXPECT_NE(why.find("or labels edited"), std::string::npos) << why;
+    EXPECT_NE(data_fingerprint_change(labeled, data_fingerprint_as(labeled, sp, 1), sp), "");
+    EXPECT_EQ(data_fingerprint_change(labeled2, data_fingerprint_as(labeled2, sp, 1), sp), "");
+    write_bytes(seq + "/1.png", 40, 'b');
+    EXPECT_NE(data_fingerprint_change(labeled2, data_fingerprint_as(labeled2, sp, 1), sp), "");
+  }
 
   // A folder where a file was.
   fs::remove_all(frames);
