@@ -48,6 +48,15 @@ int cmd_info(const std::string& path, bool json) {
     if (s["run"].contains("data")) std::cout << "data          " << s["run"]["data"].dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
     if (s["run"].contains("frames_delivered"))
       std::cout << "frames read   " << s["run"]["frames_delivered"] << "\n";
+    // The runs it continues (resumed snapshots): up to which step, on what data, by which build.
+    if (s["run"].contains("history") && s["run"]["history"].is_array())
+      for (const auto& h : s["run"]["history"])
+        if (h.is_object())
+          std::cout << "earlier run   to step " << h.value("until_step", int64_t{0}) << " on "
+                    << h.value("data", nlohmann::json::array()).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)
+                    << (h.value("supervised", false) ? " (supervised)" : "")
+                    << (h.value("prime", false) ? " (priming)" : "") << ", pvm " << h.value("code_version", std::string("?"))
+                    << "\n";
     return 0;
   }
   pvm::ModelSpec spec = pvm::load_spec(path);

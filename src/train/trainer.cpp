@@ -130,6 +130,9 @@ int run_train(const TrainOptions& given) {
 
   std::unique_ptr<Network> net;
   nlohmann::json run = nlohmann::json::object();
+  // Resuming: the runs the snapshot's continued, and the snapshot's own run (run_meta records it among
+  // them when this run is another: other data, supervision, priming or build).
+  nlohmann::json earlier_runs = nlohmann::json::array(), earlier_segment;
   // Data paths are kept absolute in snapshots, so that a run resumes from any folder (camera:N as given).
   std::vector<std::string> data;
   bool moved_data = false;  // the snapshot's data found by its paths as typed (below)
@@ -142,6 +145,18 @@ int run_train(const TrainOptions& given) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
     net = std::move(ln.net);
     run = ln.run;
+    // The runs this one continues, oldest first: a resumed snapshot recorded only its last run's data
+    // and settings (steps trained on other data, or by another build, were recorded nowhere).
+    nlohmann::json history = run.value("history", nlohmann::json::array());
+    if (!history.is_array()) history = nlohmann::json::array();
+    nlohmann::json segment = {{"until_step", net->steps_done()},
+                              {"code_version", ln.meta.value("code_version", "")},
+                              {"supervised", run.value("supervised", false)},
+                              {"prime", run.value("prime", false)}};
+    for (const char* k : {"data", "data_hex", "data_fingerprint", "frames_delivered"})
+      if (run.contains(k)) segment[k] = run[k];
+    earlier_runs = history;
+    earlier_segment = segment;
     // A supervised run goes on supervised unless --no-supervised says otherwise (it went on without its
     // labels, and its readouts stopped learning, without a word).
     if (!opt.supervised_given && run.value("supervised", false) && !opt.supervised) {
@@ -391,6 +406,17 @@ int run_train(const TrainOptions& given) {
     r["repeat_next_frame"] = repeat_next;
     r["data_fingerprint"] = fingerprint;
     r["supervised"] = opt.supervised;
+    r["prime"] = opt.prime;
+    nlohmann::json history = earlier_runs;
+    if (earlier_segment.is_object()) {
+      const std::string build = std::string(PVM_VERSION) + " (" + git_version() + ")";
+      const bool another = earlier_segment.value("data", nlohmann::json()) != nlohmann::json(data) ||
+                           earlier_segment.value("supervised", false) != opt.supervised ||
+                           earlier_segment.value("prime", false) != opt.prime ||
+                           earlier_segment.value("code_version", "") != build;
+      if (another) history.push_back(earlier_segment);
+    }
+    if (history.empty()) r.erase("history"); else r["history"] = history;
     r["snapshot_every"] = snapshot_every;
     r["log_every"] = opt.log_every;
     // Whether the readouts were ever taught (this run or one it continues): an untrained readout

@@ -811,6 +811,12 @@ TEST(TrackingCli, ResumedRunsGoOnAsTheirSnapshotsDid) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(r.out.find("goes on supervised"), std::string::npos) << r.out;
   EXPECT_NE(state_hash_of(dir + "/unsup/final.pvm"), state_hash_of(dir + "/whole/final.pvm"));
+  // The snapshot keeps the run it continues when this one is another (other data, no supervision);
+  // a run continued as it was (stopped and resumed) is one run.
+  r = pvm_cmd("info " + dir + "/unsup/final.pvm");
+  EXPECT_NE(r.out.find("earlier run   to step 20 on [\"" + seq + "\"] (supervised), pvm " PVM_VERSION), std::string::npos)
+      << r.out;
+  EXPECT_EQ(pvm_cmd("info " + dir + "/part/final.pvm").out.find("earlier run"), std::string::npos);
 
   // A new model into a folder of an earlier run is refused and the folder left as it was (its final.pvm
   // and some periodic snapshots were replaced, the others stayed beside the new run's, the log cut).
