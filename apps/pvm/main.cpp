@@ -207,9 +207,9 @@ int main(int argc, char** argv) {
   pvm::add_speed_commands(app, more);
 
   // An unknown word where a subcommand is expected is named (CLI11 would only say that one is required).
+  std::string path = "pvm";  // the subcommand given ("pvm synth"), for the help hint of a parse error
   {
     CLI::App* cur = &app;
-    std::string path = "pvm";
     for (int i = 1; i < argc && argv[i][0] != '-'; ++i) {
       const auto subs = cur->get_subcommands([](const CLI::App*) { return true; });
       if (subs.empty()) break;
@@ -231,8 +231,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // CLI11 prints the message (or the help); every usage error exits 2, as the others do.
-    return app.exit(e) == 0 ? 0 : 2;
+    // --help and --version: CLI11 prints them. Any other parse error is one line in pvm's own form
+    // ("pvm: ..."), as every other usage error, and exits 2.
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::fprintf(stderr, "pvm: %s — %s --help lists the options\n", e.what(), path.c_str());
+    return 2;
   }
   // An option given an empty value ("--out ''", often an unset shell variable) names nothing: refused
   // rather than read as "not given".

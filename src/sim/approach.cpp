@@ -221,9 +221,16 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
     throw UsageError(fmt::format("--time-limit {} is outside (0, 3600] (simulated seconds; the paper's is 20)",
                                  o.time_limit));
   std::vector<std::unique_ptr<Tracker>> trackers;
+  // Tracker names are not case-sensitive (gt, GT); snapshot paths are.
+  auto key = [](const std::string& n) {
+    if (n.rfind("pvm:", 0) == 0) return n;
+    std::string k = n;
+    std::transform(k.begin(), k.end(), k.begin(), [](unsigned char c) { return std::tolower(c); });
+    return k;
+  };
   for (size_t a = 0; a < o.trackers.size(); ++a)
     for (size_t b = 0; b < a; ++b)
-      if (o.trackers[a] == o.trackers[b])
+      if (key(o.trackers[a]) == key(o.trackers[b]))
         throw UsageError("--tracker lists '" + o.trackers[a] + "' twice — its videos and rows would overwrite each "
                          "other; list it once");
   // Video files are named after the trackers: two names that give one file name would overwrite each other.
@@ -315,11 +322,20 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
                       {"trackers", nlohmann::json::array()}};
   std::string csv = "tracker,training_steps,trials,successes,success_rate,ci95_lo,ci95_hi,mean_time_s,median_time_s\n";
   std::string tcsv = "tracker,trial,success,time_s,distance_m,angle_deg,frames,frames_with_box,frames_with_gt\n";
-  for (const auto& ta : all) {
+  for (size_t k = 0; k < all.size(); ++k) {
+    const TrackerApproach& ta = all[k];
     nlohmann::json tj = {{"tracker", ta.tracker},           {"training_steps", ta.training_steps},
                          {"successes", ta.successes},       {"success_rate", ta.ci.rate},
                          {"ci95", {ta.ci.lo, ta.ci.hi}},    {"mean_time_s", nullptr},
                          {"median_time_s", nullptr},        {"trials", nlohmann::json::array()}};
+    // A snapshot's steps per frame (--settle or its spec's), its path and state hash: what steered.
+    if (const auto* p = dynamic_cast<const PvmTracker*>(trackers[k].get())) {
+      tj["settle"] = p->settle_steps();
+      std::error_code e;
+      const fs::path a = fs::absolute(p->snapshot_path(), e);
+      tj["snapshot"] = e ? p->snapshot_path() : a.string();
+      tj["state_hash"] = p->snapshot_state_hash();
+    }
     // Times of the successful trials: none without a success (0 would read as a time).
     if (ta.successes > 0) {
       tj["mean_time_s"] = ta.mean_time;

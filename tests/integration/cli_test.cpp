@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
@@ -292,7 +293,13 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
                            "train --console -1", "train --dashboard -5", "track --console -1"}) {
     Result r = pvm(args);
     EXPECT_EQ(r.code, 2) << args << ": " << r.out;
+    // One line in pvm's form (CLI11's were two, without "pvm:").
+    EXPECT_EQ(r.out.rfind("pvm", 0), 0u) << args << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
   }
+  Result conv = pvm("synth --scenes abc");
+  EXPECT_NE(conv.out.find("pvm: Could not convert: --scenes = abc — pvm synth --help lists the options"),
+            std::string::npos) << conv.out;
   EXPECT_EQ(pvm("--help").code, 0);
   EXPECT_EQ(pvm("train --help").code, 0);
   // Options that contradict each other, or mean nothing without another.

@@ -133,6 +133,14 @@ TEST(SimCli, SynthOutputFeedsBenchAndSupervisedTraining) {
               " --steps 30 --log-every 10 --no-progress --out " + dir + "/train");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(fs::exists(fs::path(dir) / "train/final.pvm"));
+  // The trained snapshot steers a trial; the summary says what steered (its settle, path and hash).
+  r = pvm_cmd("approach --tracker pvm:" + dir + "/train/final.pvm --trials 1 --time-limit 1 --settle 2 --no-progress "
+              "--out " + dir + "/approach");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json a = read_json(fs::path(dir) / "approach/summary.json");
+  EXPECT_EQ(a["trackers"][0]["settle"], 2);
+  EXPECT_EQ(a["trackers"][0]["snapshot"], dir + "/train/final.pvm");
+  EXPECT_EQ(a["trackers"][0]["state_hash"].get<std::string>().size(), 16u);
 }
 
 TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
@@ -261,6 +269,9 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker gt,GT --trials 1 --out " + out);  // one tracker: names are not case-sensitive
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("lists 'GT' twice"), std::string::npos) << r.out;
   // A folder with its own videos/ (not an approach output) is refused and left alone.
   const std::string home = temp_dir("approach_bad") + "/home";
   fs::create_directories(home + "/videos");
