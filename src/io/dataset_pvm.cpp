@@ -3,6 +3,7 @@
 // sequence under the real name (and the dataset scan skips *.tmp folders).
 #include <fmt/format.h>
 
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -19,8 +20,15 @@ namespace fs = std::filesystem;
 namespace pvm {
 namespace {
 
+// Now, or SOURCE_DATE_EPOCH when set (the reproducible-builds convention: a dataset written twice from
+// one seed is then the same bytes).
 std::string utc_now() {
   std::time_t t = std::time(nullptr);
+  if (const char* e = std::getenv("SOURCE_DATE_EPOCH")) {
+    char* end = nullptr;
+    const long long v = std::strtoll(e, &end, 10);
+    if (end != e && *end == '\0' && v >= 0) t = static_cast<std::time_t>(v);
+  }
   std::tm tm{};
   gmtime_r(&t, &tm);
   char buf[32];

@@ -240,13 +240,15 @@ nlohmann::json run_synth(const SynthOptions& o) {
                                        {"look_aways", looks},
                                        {"first_box", box_json(labels.front())}});
     }
-    manifest["render_frames_per_second"] = render_seconds > 0 ? rendered / render_seconds : 0.0;
     {
+      // The render speed is returned (and printed), not written: the same seed gives the same files.
       std::ofstream f(tmp / "manifest.json", std::ios::binary);
       f << manifest.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+      f.close();
       if (!f)
         throw DataError(fmt::format("{}: cannot be written — check free disk space", (tmp / "manifest.json").string()));
     }
+    manifest["render_frames_per_second"] = render_seconds > 0 ? rendered / render_seconds : 0.0;
     // A signal while the last sequence was written: nothing is published.
     StopSignals::throw_if_received("nothing was written to --out (an earlier output there is as it was)");
     std::error_code rec;

@@ -98,6 +98,20 @@ TEST(SimCli, SynthWritesLabeledSequencesThatLoadAndAreDeterministic) {
   ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 3 --out " + b + " --no-progress").code, 0);
   ASSERT_EQ(pvm_cmd("synth --scenes 2 --frames 15 --size 48 --seed 4 --out " + c + " --no-progress").code, 0);
   EXPECT_EQ(tree_bytes(a), tree_bytes(b));
+  // With SOURCE_DATE_EPOCH every file is the same, the manifest and sequence.json included (they held
+  // the render speed and the time of writing).
+  ASSERT_EQ(pvm_cmd_env("SOURCE_DATE_EPOCH=1700000000", "synth --scenes 1 --frames 5 --size 32 --seed 3 --out " + dir +
+                                                            "/e1 --no-progress")
+                .code,
+            0);
+  ASSERT_EQ(pvm_cmd_env("SOURCE_DATE_EPOCH=1700000000", "synth --scenes 1 --frames 5 --size 32 --seed 3 --out " + dir +
+                                                            "/e2 --no-progress")
+                .code,
+            0);
+  EXPECT_EQ(slurp(dir + "/e1/manifest.json"), slurp(dir + "/e2/manifest.json"));
+  const std::string sname = pvm::load_sequences(dir + "/e1")[0].name;
+  EXPECT_EQ(slurp(dir + "/e1/" + sname + "/sequence.json"), slurp(dir + "/e2/" + sname + "/sequence.json"));
+  EXPECT_NE(slurp(dir + "/e1/" + sname + "/sequence.json").find("2023-11-14T22:13:20Z"), std::string::npos);
   EXPECT_NE(slurp(fs::path(a) / seqs[0].name / "frames/000005.png"),
             slurp(fs::path(c) / pvm::load_sequences(c)[0].name / "frames/000005.png"));
   // A second run replaces an earlier synth output.
