@@ -392,6 +392,27 @@ int run_train(const TrainOptions& given) {
   if (!csv) throw UsageError("cannot write " + csv_path.string() + " — choose a writable --out");
   if (!append) csv << header << "\n" << std::flush;
 
+  // The log's running means since its last row: kept in snapshots, so that a resumed run's first row
+  // averages the same steps as a run never stopped (it averaged only the steps since the resume).
+  std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0), sum_ro(nl, 0.0);
+  int64_t window = 0, window_timed = 0;  // steps in the row's means; of those, steps run (and timed) here
+  if (resuming && run.contains("log_window") && run["log_window"].is_object()) {
+    const nlohmann::json& w = run["log_window"];
+    auto fits = [&](const char* k) {
+      return w.contains(k) && w[k].is_array() && w[k].size() == static_cast<size_t>(nl) &&
+             std::all_of(w[k].begin(), w[k].end(), [](const nlohmann::json& v) { return v.is_number(); });
+    };
+    const int64_t n = w.value("steps", int64_t{0});
+    if (fits("pred") && fits("pers") && fits("readout") && n > 0 && n < opt.log_every &&
+        net->steps_done() % opt.log_every == n) {
+      window = n;
+      for (int l = 0; l < nl; ++l) {
+        sum_pred[l] = w["pred"][l].get<double>();
+        sum_pers[l] = w["pers"][l].get<double>();
+        sum_ro[l] = w["readout"][l].get<double>();
+      }
+    }
+  }
   auto run_meta = [&] {
     nlohmann::json r = run;
     r["data"] = data;
@@ -417,6 +438,10 @@ int run_train(const TrainOptions& given) {
       if (another) history.push_back(earlier_segment);
     }
     if (history.empty()) r.erase("history"); else r["history"] = history;
+    if (window > 0)
+      r["log_window"] = {{"steps", window}, {"pred", sum_pred}, {"pers", sum_pers}, {"readout", sum_ro}};
+    else
+      r.erase("log_window");
     r["snapshot_every"] = snapshot_every;
     r["log_every"] = opt.log_every;
     // Whether the readouts were ever taught (this run or one it continues): an untrained readout
@@ -433,8 +458,6 @@ int run_train(const TrainOptions& given) {
   };
 
   const bool tty = opt.progress && ::isatty(STDERR_FILENO);
-  std::vector<double> sum_pred(nl, 0.0), sum_pers(nl, 0.0), sum_ro(nl, 0.0);
-  int64_t window = 0;
   std::vector<LogRow> rows;
   const auto t_start = std::chrono::steady_clock::now();
   auto t_window = t_start, t_draw = t_start;
@@ -505,6 +528,7 @@ int run_train(const TrainOptions& given) {
       sum_ro[l] += st.readout_error[l];
     }
     ++window;
+    ++window_timed;
     const int64_t done = net->steps_done();
     // The reference restarts the labeled stream at every periodic snapshot (QUIRK, §3.4); the frame
     // count restarts with it, so a resumed run continues from the same place.
@@ -515,7 +539,7 @@ int run_train(const TrainOptions& given) {
     if (done % opt.log_every == 0 || done == last) {
       const auto now = std::chrono::steady_clock::now();
       const double secs = std::chrono::duration<double>(now - t_window).count();
-      LogRow row{done, secs > 0 ? window / secs : 0.0, {}, {}};
+      LogRow row{done, secs > 0 ? window_timed / secs : 0.0, {}, {}};
       csv << done << "," << fmt::format("{:.2f}", row.steps_per_s);
       for (int l = 0; l < nl; ++l) csv << "," << net->learning().effective_lr(l);
       csv << "," << net->learning().effective_readout_lr();
@@ -538,6 +562,7 @@ int run_train(const TrainOptions& given) {
       std::fill(sum_pers.begin(), sum_pers.end(), 0.0);
       std::fill(sum_ro.begin(), sum_ro.end(), 0.0);
       window = 0;
+      window_timed = 0;
       t_window = now;
     }
     if (tty) {

@@ -831,3 +831,39 @@ TEST(CliBadInput, RenderKeepsItsOutputsAwayFromItsInputs) {
 }
 
 }  // namespace
+
+namespace {
+
+std::vector<std::string> log_rows_without_speed(const std::string& csv) {
+  std::ifstream in(csv);
+  std::vector<std::string> rows;
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    const size_t a = line.find(','), b = line.find(',', a + 1);
+    rows.push_back(line.substr(0, a) + line.substr(b));  // without steps_per_s
+  }
+  return rows;
+}
+
+// A run resumed from a snapshot written between two log rows logs the same means as a run never
+// stopped (its first row averaged only the steps since the resume).
+TEST(Cli, ResumedLogRowsAverageTheSameStepsAsARunNeverStopped) {
+  const std::string frames = make_frames("log_window_frames", 12);
+  const std::string dir = temp_dir("log_window");
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  Result r = pvm("train --model " + tiny + " --data " + frames + " --steps 40 --log-every 8 --snapshot-every 20 --out " +
+                 dir + "/u");
+  ASSERT_EQ(r.code, 0) << r.out;
+  fs::create_directories(dir + "/v");
+  fs::copy_file(dir + "/u/snapshot_0000000020.pvm", dir + "/v/s20.pvm");
+  r = pvm("train --resume " + dir + "/v/s20.pvm --steps 20 --out " + dir + "/v");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto whole = log_rows_without_speed(dir + "/u/train_log.csv");
+  const auto resumed = log_rows_without_speed(dir + "/v/train_log.csv");
+  ASSERT_EQ(whole.size(), 5u);
+  ASSERT_EQ(resumed.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) EXPECT_EQ(resumed[i], whole[i + 2]) << i;
+}
+
+}  // namespace
