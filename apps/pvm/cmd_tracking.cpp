@@ -68,6 +68,8 @@ void check_resolution_and_settle(int resolution, int settle) {
 }
 
 std::unique_ptr<Tracker> build_tracker(const std::string& name, const BenchOptions& o) {
+  if (name == "pvm:")
+    throw UsageError("--trackers pvm: needs the snapshot's path after 'pvm:' (e.g. pvm:runs/train/final.pvm)");
   if (name.rfind("pvm:", 0) == 0) return std::make_unique<PvmTracker>(name.substr(4), o.settle, o.threads_per_pvm);
   TrackerOptions to;
   to.center_size = o.reference_baselines ? 0.2 : 0.1;

@@ -188,7 +188,14 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
 namespace {
 
 std::unique_ptr<Tracker> build(const std::string& name, const ApproachOptions& o) {
+  if (name == "pvm:")
+    throw UsageError("--tracker pvm: needs the snapshot's path after 'pvm:' (e.g. pvm:runs/train/final.pvm)");
   if (name.rfind("pvm:", 0) == 0) return std::make_unique<PvmTracker>(name.substr(4), o.settle, 1);
+  // A recorded tracker replays boxes recorded on a labeled sequence; a closed-loop trial has none.
+  if (name.rfind("recorded:", 0) == 0)
+    throw UsageError("--tracker " + name + ": a recorded tracker replays another tracker's boxes on a labeled "
+                     "sequence, and an approach trial is a new scene steered live — use a live tracker (gt, csrt, "
+                     "kcf, pvm:SNAPSHOT, ...)");
   TrackerOptions to;
   to.seed = o.seed;
   return make_tracker(name, to);

@@ -145,18 +145,6 @@ int run_train(const TrainOptions& given) {
     LoadedNetwork ln = load_network(opt.resume_path, opt.threads);
     net = std::move(ln.net);
     run = ln.run;
-    // The runs this one continues, oldest first: a resumed snapshot recorded only its last run's data
-    // and settings (steps trained on other data, or by another build, were recorded nowhere).
-    nlohmann::json history = run.value("history", nlohmann::json::array());
-    if (!history.is_array()) history = nlohmann::json::array();
-    nlohmann::json segment = {{"until_step", net->steps_done()},
-                              {"code_version", ln.meta.value("code_version", "")},
-                              {"supervised", run.value("supervised", false)},
-                              {"prime", run.value("prime", false)}};
-    for (const char* k : {"data", "data_hex", "data_fingerprint", "frames_delivered"})
-      if (run.contains(k)) segment[k] = run[k];
-    earlier_runs = history;
-    earlier_segment = segment;
     // A supervised run goes on supervised unless --no-supervised says otherwise (it went on without its
     // labels, and its readouts stopped learning, without a word).
     if (!opt.supervised_given && run.value("supervised", false) && !opt.supervised) {
@@ -170,6 +158,20 @@ int run_train(const TrainOptions& given) {
       opt.log_every = run["log_every"].get<int64_t>();
     // Paths that are not UTF-8 are stored as JSON with U+FFFD in "data", and byte for byte in "data_hex".
     if (run.contains("data_hex")) run["data"] = decode_data_hex(run["data_hex"]);
+    // The runs this one continues, oldest first: a resumed snapshot recorded only its last run's data
+    // and settings (steps trained on other data, or by another build, were recorded nowhere).
+    nlohmann::json history = run.value("history", nlohmann::json::array());
+    if (!history.is_array()) history = nlohmann::json::array();
+    nlohmann::json segment = {{"until_step", net->steps_done()},
+                              {"code_version", ln.meta.value("code_version", "")},
+                              {"supervised", run.value("supervised", false)},
+                              {"prime", run.value("prime", false)}};
+    for (const char* k : {"data", "data_hex", "data_fingerprint", "frames_delivered"})
+      if (run.contains(k)) segment[k] = run[k];
+    earlier_runs = history;
+    earlier_segment = segment;
+    // A priming run (predictor frozen for good) resumed goes on priming, and says so in its snapshots.
+    if (run.value("prime", false)) opt.prime = true;
     if (data.empty() && run.contains("data")) {
       data = run["data"].get<std::vector<std::string>>();
       // A project folder moved or mounted elsewhere: a recorded absolute path that is gone, whose path as
@@ -212,21 +214,27 @@ int run_train(const TrainOptions& given) {
   // A new model into a folder that holds an earlier run's snapshots: its final.pvm and some of its
   // periodic snapshots were replaced, the others stayed beside the new run's (a benchmark of the folder
   // mixed two runs), and its log was cut.
-  if (opt.resume_path.empty()) {
+  // Likewise a snapshot resumed into a folder of another run (its log rows and snapshots were mixed
+  // with, or replaced by, this run's). A snapshot resumed in its own folder is that folder's run.
+  bool resumed_in_out = false;
+  {
     std::error_code ec;
-    std::string earlier;
+    if (!opt.resume_path.empty())
+      resumed_in_out = fs::equivalent(fs::absolute(opt.resume_path, ec).parent_path(), opt.out_dir, ec);
+    std::string earlier;  // final.pvm, else the latest periodic snapshot
     for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
       const std::string n = e.path().filename().string();
-      if (n == "final.pvm" || (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm")) {
-        earlier = n;
-        if (n == "final.pvm") break;
-      }
+      const bool periodic = n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm";
+      if (n == "final.pvm" || (periodic && earlier != "final.pvm" && n > earlier)) earlier = n;
     }
-    if (!earlier.empty()) {
+    if (!earlier.empty() && !resumed_in_out) {
       out_lock.release();
-      throw UsageError("--out " + opt.out_dir + " holds an earlier run (" + earlier + ") — continue it with --resume " +
-                       (fs::path(opt.out_dir) / earlier).string() +
-                       ", choose another --out for the new model, or delete that folder first");
+      if (opt.resume_path.empty())
+        throw UsageError("--out " + opt.out_dir + " holds an earlier run (" + earlier + ") — continue it with --resume " +
+                         (fs::path(opt.out_dir) / earlier).string() +
+                         ", choose another --out for the new model, or delete that folder first");
+      throw UsageError("--out " + opt.out_dir + " holds another run (" + earlier + "), which this one would mix with "
+                       "— resume " + opt.resume_path + " into another --out (an empty one, or its own folder)");
     }
   }
 
@@ -250,9 +258,10 @@ int run_train(const TrainOptions& given) {
     try {
       feed = opt.supervised ? make_labeled_feed(data, spec, net->topology()) : make_video_feed(data, spec);
     } catch (const DataError& e) {
-      // Labeled datasets are read as frames and labels only with --supervised, which is not remembered.
+      // A supervised run resumed with --no-supervised reads its data as frames only.
       if (!opt.supervised && run.value("supervised", false))
-        throw DataError(std::string(e.what()) + " (the snapshot's run was supervised: give --supervised to continue it)");
+        throw DataError(std::string(e.what()) + " (the snapshot's run was supervised: without --no-supervised it "
+                        "goes on with its labels)");
       if (opt.data.empty())
         throw DataError(std::string(e.what()) + " (a data path recorded in " + opt.resume_path +
                         ": give --data to say where the data is now)");
@@ -311,9 +320,10 @@ int run_train(const TrainOptions& given) {
   // Learning frozen in the snapshot (--frozen, or the console's freeze_learning) stays frozen, except
   // for --supervised / --prime, which ask for the readouts to learn.
   if (resuming && net->learning().frozen && !opt.frozen) {
-    if (opt.supervised) {
+    // Only when asked on this command line (a supervised run resumed as it was stays frozen).
+    if ((given.supervised && given.supervised_given) || given.prime) {
       net->learning().frozen = false;
-      std::fprintf(stderr, "pvm train: %s was saved with learning frozen; --supervised turns learning on again\n",
+      std::fprintf(stderr, "pvm train: %s was saved with learning frozen; --supervised / --prime turn learning on again\n",
                    opt.resume_path.c_str());
     } else {
       std::fprintf(stderr,
@@ -361,7 +371,7 @@ int run_train(const TrainOptions& given) {
       if (line.empty()) continue;
       char* end = nullptr;
       const long long step = std::strtoll(line.c_str(), &end, 10);
-      if (end != line.c_str() && step > from) {
+      if (resumed_in_out && end != line.c_str() && step > from) {
         ++dropped;
         continue;
       }
@@ -386,6 +396,20 @@ int run_train(const TrainOptions& given) {
       std::fprintf(stderr, "pvm train: %s had %zu row(s) past step %lld, where %s was written; they are dropped (this "
                    "run does those steps again)\n", csv_path.c_str(), dropped, static_cast<long long>(from),
                    opt.resume_path.c_str());
+      // The periodic snapshots of the steps after it are of the run before this resume until this one
+      // reaches them (and writes its own).
+      ec.clear();
+      int later = 0;
+      for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
+        const std::string n = e.path().filename().string();
+        if (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm" &&
+            std::strtoll(n.c_str() + 9, nullptr, 10) > from)
+          ++later;
+      }
+      if (later > 0)
+        std::fprintf(stderr, "pvm train: %d periodic snapshot(s) in %s are past step %lld, of the run before this "
+                     "resume; this run replaces each when it reaches its step\n", later, opt.out_dir.c_str(),
+                     static_cast<long long>(from));
     }
   }
   std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);

@@ -451,6 +451,11 @@ TEST(CliBadInput, OneRunAtATimeInAnOutputFolderAndLogsOfOneModel) {
   const std::string log_before = slurp(dir + "/t/train_log.csv");
   r = pvm("train --resume " + dir + "/a/final.pvm --steps 5 --out " + dir + "/t");
   EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds another run (final.pvm)"), std::string::npos) << r.out;
+  EXPECT_EQ(slurp(dir + "/t/train_log.csv"), log_before);
+  fs::remove(dir + "/t/final.pvm");  // a log alone: still another model's
+  r = pvm("train --resume " + dir + "/a/final.pvm --steps 5 --out " + dir + "/t");
+  EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("is the log of another model"), std::string::npos) << r.out;
   EXPECT_EQ(slurp(dir + "/t/train_log.csv"), log_before);
 }

@@ -283,6 +283,13 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker recorded:TLD1.0 --trials 1 --out " + out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("use a live tracker"), std::string::npos) << r.out;
+  r = pvm_cmd("approach --tracker pvm: --trials 1 --out " + out);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("needs the snapshot's path after 'pvm:'"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out));
   r = pvm_cmd("approach --tracker gt,GT --trials 1 --out " + out);  // one tracker: names are not case-sensitive
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'GT' twice"), std::string::npos) << r.out;

@@ -755,8 +755,22 @@ TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
   r = pvm_cmd("train --resume " + dir + "/f/final.pvm --supervised --supervised-rate 0.05 --steps 10 --data " + seq +
               " --out " + dir + "/h");
   ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_NE(r.out.find("--supervised turns learning on again"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--supervised / --prime turn learning on again"), std::string::npos) << r.out;
   EXPECT_NE(params(dir + "/h/final.pvm"), params(dir + "/f/final.pvm"));
+  // A supervised run frozen, resumed without flags: it goes on supervised, and stays frozen (only a
+  // --supervised given on the command line turns learning on; the supervision a resume keeps did).
+  ASSERT_EQ(pvm_cmd("train --resume " + dir + "/h/final.pvm --frozen --steps 5 --out " + dir + "/hf").code, 0);
+  r = pvm_cmd("train --resume " + dir + "/hf/final.pvm --steps 5 --out " + dir + "/hg");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("the run goes on frozen"), std::string::npos) << r.out;
+  EXPECT_EQ(params(dir + "/hg/final.pvm"), params(dir + "/hf/final.pvm"));
+  // Resumed into the folder of another run: refused, that run left as it was (its log rows past the
+  // snapshot's step were dropped, its final.pvm replaced).
+  const std::string g_final = params(dir + "/g/final.pvm");
+  r = pvm_cmd("train --resume " + dir + "/f/final.pvm --steps 5 --out " + dir + "/h");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds another run (final.pvm), which this one would mix with"), std::string::npos) << r.out;
+  EXPECT_EQ(params(dir + "/g/final.pvm"), g_final);
 }
 
 }  // namespace
