@@ -329,7 +329,18 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
   if (!t.resume_path.empty()) record["resume_state_hash"] = snapshot_state_hash(t.resume_path);
   std::error_code ec;
   const int64_t target = (t.resume_path.empty() ? 0 : snapshot_step(t.resume_path)) + t.steps;
-  if (fs::exists(fin, ec)) {
+  // A stage killed outright (SIGKILL, out of memory, a full disk) may have left no final.pvm but
+  // periodic snapshots: it goes on from the latest (pvm train refused to start a new model there).
+  fs::path from = fin;
+  if (!fs::exists(fin, ec)) {
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm" &&
+          (from == fin || n > from.filename().string()))
+        from = e.path();
+    }
+  }
+  if (fs::exists(from, ec)) {
     if (fs::exists(rec, ec)) {
       nlohmann::json old;
       try {
@@ -354,11 +365,16 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
                                      what, dir.string(), key, dir.string()));
       }
     }
-    const int64_t done = snapshot_step(fin.string());
-    if (const std::string change = stage_data_change(fin.string(), t.data); !change.empty())
+    const int64_t done = snapshot_step(from.string());
+    if (const std::string change = stage_data_change(from.string(), t.data); !change.empty())
       throw UsageError(fmt::format("{} in {} was trained on its data as it was, and {} — restore the data, or "
                                    "delete {} to run the stage again on the data as it is now",
                                    what, dir.string(), change, dir.string()));
+    if (done == target && from != fin) {
+      // Killed after its last periodic snapshot, at the last step, before final.pvm: that snapshot is it.
+      fs::copy_file(from, fin, fs::copy_options::overwrite_existing, ec);
+      if (ec) throw UsageError("cannot write " + fin.string() + ": " + ec.message() + " — check the folder");
+    }
     if (done == target) {
       // Finished, but a snapshot the later stages read is gone (it was reported reusable, and the next
       // stage failed on the missing file).
@@ -376,10 +392,10 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
       throw UsageError(fmt::format("{} in {} is at step {}, past this experiment's {} — delete {} to run it again",
                                    what, dir.string(), done, target, dir.string()));
     std::printf("   (continuing %s from step %lld of %lld: %s was written when it stopped)\n", what.c_str(),
-                static_cast<long long>(done), static_cast<long long>(target), fin.c_str());
+                static_cast<long long>(done), static_cast<long long>(target), from.c_str());
     TrainOptions r = t;
     r.model_path.clear();
-    r.resume_path = fin.string();
+    r.resume_path = from.string();
     r.steps = target - done;
     return run_train(r);
   }
@@ -405,6 +421,39 @@ std::string executable_hash() {
   const uint64_t v = XXH3_64bits_digest(h);
   XXH3_freeState(h);
   return fmt::format("{:016x}", v);
+}
+
+// Whether the results in `summary` are of this benchmark (its "run" section: the snapshots by path and
+// state hash, the data, the options, the number of trackers): another `pvm bench` into the folder
+// replaced them, and the stage record alone still vouched for them.
+bool summary_is_of(const fs::path& summary, const BenchOptions& b, const nlohmann::json& record) {
+  nlohmann::json j;
+  try {
+    std::ifstream in(summary);
+    if (!in) return false;
+    j = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+  if (!j.is_object() || !j.contains("run") || !j["run"].is_object() || !j.contains("trackers")) return false;
+  const nlohmann::json& run = j["run"];
+  auto abs = [](const std::string& p) {
+    std::error_code e;
+    const fs::path a = fs::absolute(p, e);
+    return e ? p : a.string();
+  };
+  nlohmann::json want = nlohmann::json::object(), have = nlohmann::json::object();
+  for (auto& [path, hash] : record["snapshots"].items()) want[abs(path)] = hash;
+  for (const auto& q : run.value("snapshots", nlohmann::json::array()))
+    if (q.is_object()) have[q.value("path", "")] = q.value("state_hash", "");
+  nlohmann::json data = nlohmann::json::array();
+  for (const std::string& d : b.data) data.push_back(abs(d));
+  std::stringstream list(b.trackers);
+  size_t n = 0;
+  for (std::string item; std::getline(list, item, ',');) n += !item.empty();
+  return want == have && run.value("data", nlohmann::json()) == data && run.value("protocol", "") == b.protocol &&
+         run.value("resolution", -1) == b.resolution && run.value("seed", uint64_t{0}) == b.seed &&
+         j["trackers"].size() == n;
 }
 
 // A benchmark stage whose results were written for the same snapshots (by state hash), data (by
@@ -439,13 +488,15 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
     } catch (const nlohmann::json::exception&) {
       old = nullptr;
     }
-    if (old == record && fs::exists(dir / "summary.json", ec) && fs::exists(dir / "report.html", ec)) {
+    if (old == record && fs::exists(dir / "report.html", ec) && summary_is_of(dir / "summary.json", b, record)) {
       std::printf("   (reusing %s: %s holds the results of these snapshots, data and options)\n", what.c_str(),
                   (dir / "summary.json").c_str());
       return 0;
     }
-    std::string why = "its record is unreadable";
-    if (old.is_object())
+    std::string why = old == record ? "the results there are not of these snapshots and options (another pvm bench "
+                                      "wrote them?)"
+                                    : "its record is unreadable";
+    if (old.is_object() && old != record)
       for (auto& [k, v] : record.items())
         if (!old.contains(k) || old[k] != v) {
           why = k == "snapshots" ? "a snapshot changed" : "'" + k + "' changed";

@@ -417,6 +417,13 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("reusing benchmark"), std::string::npos) << r.out;
   EXPECT_EQ(fs::last_write_time(dir + "/e1/bench/summary.json"), summary_time);
+  // Another pvm bench into that folder replaced the results: not reused (the record alone vouched).
+  ASSERT_EQ(pvm_cmd("bench --trackers null --data " + test + " --out " + dir + "/e1/bench").code, 0);
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("running benchmark again: the results there are not of these snapshots"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(dir + "/e1/bench/summary.json"))["trackers"].size(), 4u);
   // Another option of the benchmark, or other test data, runs it again.
   nlohmann::json c1s = c1;
   c1s["settle"] = 3;
@@ -458,6 +465,13 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   fs::remove(train + "/notes.txt");
   r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
   ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
+  // Killed outright before final.pvm (only the periodic snapshot at step 100 left): it goes on from
+  // there (pvm train refused a new model into the folder, and the experiment could not go on).
+  fs::remove(dir + "/e1/train/final.pvm");
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("continuing training from step 100 of 200"), std::string::npos) << r.out;
   EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
   // A stage from another configuration is refused, not reused.
   nlohmann::json c1b = c1;
