@@ -98,6 +98,9 @@ class World {
   void step_frame();
   double time() const;
   int frame() const { return frame_; }
+  // The frame whose simulated interval holds time t (step_frame: frame k starts at the physics step
+  // nearest k / fps), for event times in frames.
+  int frame_of(double t) const;
 
   // Wheel angular speeds in rad/s (positive = forward); clamped to the motors' range.
   void set_wheel_speeds(double left, double right);

@@ -82,6 +82,27 @@ bool under(const fs::path& p, const fs::path& dir) {
 }
 
 // Number, total size and a hash of the relative names and sizes of a folder's data files.
+// A hash of a whole file ("unreadable" when it cannot be read): label files are small, and an edit in
+// the middle of a long one (two lines swapped) must be seen.
+std::string whole_file_hash(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return "unreadable";
+  XXH3_state_t* h = XXH3_createState();
+  XXH3_64bits_reset(h);
+  std::vector<char> buf(kEdgeBytes);
+  bool ok = true;
+  for (;;) {
+    const ssize_t r = ::read(fd, buf.data(), buf.size());
+    if (r < 0) ok = false;
+    if (r <= 0) break;
+    XXH3_64bits_update(h, buf.data(), static_cast<size_t>(r));
+  }
+  const uint64_t v = XXH3_64bits_digest(h);
+  XXH3_freeState(h);
+  ::close(fd);
+  return ok ? hex(v) : "unreadable";
+}
+
 bool is_label_file(const fs::path& p) {
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -127,7 +148,7 @@ nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude, int ru
     XXH3_64bits_update(h, name.data(), name.size() + 1);  // with the terminating 0: names cannot run together
     XXH3_64bits_update(h, &size, sizeof size);
     if (!label_paths[i].empty()) {
-      const std::string content = file_entry(label_paths[i]).value("hash", std::string("unreadable"));
+      const std::string content = whole_file_hash(label_paths[i]);
       XXH3_64bits_update(h, content.data(), content.size() + 1);
     }
     total += size;
@@ -193,9 +214,14 @@ std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann
     if (ka == "folder" && a[i].value("files", 0) != b[i].value("files", 0))
       return fmt::format("{} holds {} frame, video and label files now, {} when the snapshot was written", name,
                          b[i].value("files", 0), a[i].value("files", 0));
-    if (a[i].value("bytes", uint64_t{0}) != b[i].value("bytes", uint64_t{0}))
+    if (a[i].value("bytes", uint64_t{0}) != b[i].value("bytes", uint64_t{0})) {
+      const uint64_t nb = b[i].value("bytes", uint64_t{0}), ob = a[i].value("bytes", uint64_t{0});
+      // Sizes that round alike are given in bytes ("1402 KB now, 1402 KB when" said nothing).
+      const bool alike = size_text(nb) == size_text(ob);
       return fmt::format("{} is {} now, {} when the snapshot was written", name,
-                         size_text(b[i].value("bytes", uint64_t{0})), size_text(a[i].value("bytes", uint64_t{0})));
+                         alike ? fmt::format("{} bytes", nb) : size_text(nb),
+                         alike ? fmt::format("{} bytes", ob) : size_text(ob));
+    }
     return ka == "folder" ? name + ": files were renamed or replaced, or labels edited, since the snapshot was written"
                           : name + ": its content differs from when the snapshot was written";
   }

@@ -331,10 +331,12 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
     if (files.empty()) {
       // A labeled dataset (an OTB, VOT, TLD or pvm sequence folder, or a folder of them): its frames.
       std::vector<Sequence> seqs;
+      std::string as_dataset;  // why it is not a readable labeled dataset either
       try {
         seqs = load_sequences(path);
-      } catch (const DataError&) {
+      } catch (const DataError& e) {
         seqs.clear();
+        as_dataset = e.what();
       }
       if (!seqs.empty()) {
         int64_t n = 0;
@@ -342,6 +344,16 @@ std::unique_ptr<SourceBase> open_source(const std::string& path) {
         std::string desc = fmt::format("{} ({} sequence(s), {} frames; labels not used)", path, seqs.size(), n);
         return std::make_unique<SequenceListSource>(std::move(desc), std::move(seqs));
       }
+      // A folder that holds sequences but whose labels fail (one label file short): that error, which
+      // says what to fix, rather than "no images".
+      bool has_subfolders = false;
+      for (const fs::directory_entry& e : fs::directory_iterator(path, ec))
+        has_subfolders = has_subfolders || e.is_directory(ec);
+      if (!as_dataset.empty() && (has_subfolders || !label_files_for(path).empty()) &&
+          as_dataset.find("no sequence") == std::string::npos && as_dataset.find("holds no") == std::string::npos)
+        throw DataError(fmt::format("folder {} has no images of its own, and read as a labeled dataset (its sequences' "
+                                    "frames) it fails: {} — fix that, or point to a folder of frames",
+                                    path, as_dataset));
       throw DataError(
           fmt::format("folder {} contains no images ({}) — point to a folder of frames, a video file or camera:N", path,
                       kImageExtensionList));

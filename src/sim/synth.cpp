@@ -210,8 +210,8 @@ nlohmann::json run_synth(const SynthOptions& o) {
       const double T = o.frames / o.fps;
       for (const auto& e : scene.events) {
         if (e.t >= T) continue;
-        const int f0 = static_cast<int>(e.t * o.fps),
-                  f1 = std::min(o.frames, static_cast<int>((e.t + e.duration) * o.fps) + 1);
+        // In the frames the world applies them in (World::frame_of).
+        const int f0 = world.frame_of(e.t), f1 = std::min(o.frames, world.frame_of(e.t + e.duration) + 1);
         if (e.light >= 0)
           lights.push_back({{"frame", f0}, {"end", f1}, {"light", e.light}, {"kind", e.kind}});
         else if (e.kind == "push")

@@ -283,6 +283,16 @@ void World::move_handheld() {
   for (int k = 0; k < 3; ++k) d_->mocap_pos[3 * hand_mocap_ + k] = c[k];
 }
 
+int World::frame_of(double t) const {
+  const double spf = 1.0 / (scene_.options.fps * m_->opt.timestep);
+  auto start = [&](long k) { return static_cast<double>(std::lround(k * spf)) * m_->opt.timestep; };
+  long k = std::max(0L, static_cast<long>(std::floor(t * scene_.options.fps)));
+  // The same doubles as apply_script's [t, t + dt) test, so that the two agree on every event time.
+  while (k > 0 && start(k) > t) --k;
+  while (start(k + 1) <= t) ++k;
+  return static_cast<int>(k);
+}
+
 void World::step_frame() {
   apply_script();
   if (autopilot_) autopilot();

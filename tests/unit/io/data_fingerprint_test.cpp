@@ -144,6 +144,16 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
     EXPECT_EQ(data_fingerprint_change(labeled2, data_fingerprint_as(labeled2, sp, 1), sp), "");
     write_bytes(seq + "/1.png", 40, 'b');
     EXPECT_NE(data_fingerprint_change(labeled2, data_fingerprint_as(labeled2, sp, 1), sp), "");
+    fs::remove(seq + "/1.png");
+    // Two lines swapped in the middle of a label file longer than 128 KiB (only its ends were hashed).
+    std::string big;
+    for (int i = 0; i < 20000; ++i) big += std::to_string(1000 + i) + ",2,3,4\n";
+    std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << big;
+    const auto big_before = data_fingerprint(sp, 1);
+    const size_t mid = big.find("11000,");
+    std::swap_ranges(big.begin() + mid, big.begin() + mid + 13, big.begin() + mid + 13);
+    std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << big;
+    EXPECT_NE(data_fingerprint_change(big_before, data_fingerprint(sp, 1), sp), "");
   }
 
   // A folder where a file was.

@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "pvm/dataset.h"
 #include "pvm/errors.h"
 #include "test_support.h"
 
@@ -454,3 +455,44 @@ TEST(FrameSharedData, OpencvVideoAndVispGreyFolder) {
   s.skip_to(1);
   EXPECT_TRUE(same_bytes(s.next(), first[1]));
 }
+
+namespace {
+
+// A labeled dataset given where frames are read plays its sequences' frames in order (it was "a folder
+// with no images"); one whose labels fail says so, with the label error, rather than "no images".
+TEST(FrameSourceDataset, PlaysTheSequencesOfALabeledDatasetAndNamesItsLabelErrors) {
+  const std::string root = pvm::test::temp_dir("frames_dataset");
+  for (int k = 0; k < 2; ++k) {
+    std::vector<cv::Mat> frames;
+    std::vector<pvm::MaybeBox> boxes;
+    for (int i = 0; i < 3 + k; ++i) {
+      frames.emplace_back(16, 16, CV_8UC3, cv::Scalar(10 * k + i, 0, 0));
+      boxes.push_back(pvm::Box{1, 1, 4, 4});
+    }
+    pvm::write_pvm_sequence(root + "/s" + std::to_string(k), "s" + std::to_string(k), frames, boxes);
+  }
+  auto src = pvm::open_frame_source(root);
+  cv::Mat m;
+  std::vector<int> firsts;
+  while (src->read(m)) firsts.push_back(m.at<cv::Vec3b>(0, 0)[0]);
+  EXPECT_EQ(firsts, (std::vector<int>{0, 1, 2, 10, 11, 12, 13}));
+  src->rewind();
+  ASSERT_TRUE(src->read(m));
+  EXPECT_EQ(m.at<cv::Vec3b>(0, 0)[0], 0);
+  // One label row short in the second sequence.
+  std::ifstream in(root + "/s1/boxes.csv");
+  std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  all = all.substr(0, all.rfind('\n', all.size() - 2) + 1);
+  std::ofstream(root + "/s1/boxes.csv", std::ios::trunc) << all;
+  try {
+    pvm::open_frame_source(root);
+    FAIL() << "a dataset whose labels fail opened";
+  } catch (const pvm::DataError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("read as a labeled dataset"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("boxes.csv"), std::string::npos) << msg;
+  }
+}
+
+}  // namespace

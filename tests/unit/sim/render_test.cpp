@@ -232,7 +232,12 @@ TEST(SimWorld, FramesKeepToTheFrameRate) {
     o.duration = 2.0;
     pvm::sim::World w(pvm::sim::make_scene(o));
     const int frames = static_cast<int>(fps * 1.5);
-    for (int k = 0; k < frames; ++k) w.step_frame();
+    for (int k = 0; k < frames; ++k) {
+      // Event times map to the frame whose interval holds them (the manifest's frames are the world's).
+      ASSERT_EQ(w.frame_of(w.time() + 1e-7), k) << fps << " fps";
+      w.step_frame();
+      ASSERT_EQ(w.frame_of(w.time() - 1e-7), k) << fps << " fps";
+    }
     EXPECT_NEAR(w.time(), frames / fps, 0.0011) << fps << " fps";
   }
 }
