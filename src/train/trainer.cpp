@@ -362,8 +362,9 @@ int run_train(const TrainOptions& given) {
       throw UsageError(csv_path.string() + " is the log of another model (its columns are not this run's) — resume "
                        "into another --out, or move that log away");
     // Rows past the resumed snapshot's step (the run went on after it, e.g. a periodic snapshot resumed
-    // after a crash) describe steps this run does again: they are dropped, so that the log has each
-    // step once, in order. The log is rewritten whole (a temporary file renamed over it).
+    // after a crash, or a stage killed before its first snapshot) describe steps this run does again:
+    // they are dropped, so that the log has each step once, in order (a folder of another run's
+    // snapshots was refused above). The log is rewritten whole (a temporary file renamed over it).
     const int64_t from = net->steps_done();
     std::vector<std::string> keep;
     size_t dropped = 0;
@@ -371,7 +372,7 @@ int run_train(const TrainOptions& given) {
       if (line.empty()) continue;
       char* end = nullptr;
       const long long step = std::strtoll(line.c_str(), &end, 10);
-      if (resumed_in_out && end != line.c_str() && step > from) {
+      if (end != line.c_str() && step > from) {
         ++dropped;
         continue;
       }

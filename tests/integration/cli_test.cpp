@@ -869,6 +869,13 @@ TEST(Cli, ResumedLogRowsAverageTheSameStepsAsARunNeverStopped) {
   ASSERT_EQ(whole.size(), 5u);
   ASSERT_EQ(resumed.size(), 3u);
   for (size_t i = 0; i < 3; ++i) EXPECT_EQ(resumed[i], whole[i + 2]) << i;
+  // A folder with the log of a run killed before any snapshot (an experiment's priming stage), resumed
+  // into from a snapshot elsewhere: its rows past the snapshot's step are dropped (they were repeated).
+  fs::create_directories(dir + "/w");
+  fs::copy_file(dir + "/u/train_log.csv", dir + "/w/train_log.csv");
+  r = pvm("train --resume " + dir + "/u/snapshot_0000000020.pvm --steps 20 --out " + dir + "/w");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(log_rows_without_speed(dir + "/w/train_log.csv"), whole);
 }
 
 }  // namespace
