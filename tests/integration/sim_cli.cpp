@@ -183,6 +183,17 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
     EXPECT_FALSE(fs::exists(out)) << c.args;
     EXPECT_FALSE(fs::exists(staging)) << c.args;
   }
+  // Refused before rendering (they failed once the output was to be put in place): a name too long for
+  // the staging folder beside it, and a symbolic link to nothing.
+  {
+    Result r = pvm_cmd("synth --scenes 1 --frames 3 --size 16 --no-progress --out " + dir + "/" + std::string(240, 'n'));
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("at most 231 — choose a shorter name"), std::string::npos) << r.out;
+    fs::create_symlink(dir + "/nowhere", dir + "/dangling");
+    r = pvm_cmd("synth --scenes 1 --frames 3 --size 16 --no-progress --out " + dir + "/dangling");
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("is a symbolic link to nothing"), std::string::npos) << r.out;
+  }
   // An existing folder that is not a synth output is never touched.
   fs::create_directories(dir + "/mine");
   std::ofstream(dir + "/mine/keep.txt") << "x";
