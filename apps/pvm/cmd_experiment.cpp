@@ -493,9 +493,10 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
                   (dir / "summary.json").c_str());
       return 0;
     }
-    std::string why = old == record ? "the results there are not of these snapshots and options (another pvm bench "
-                                      "wrote them?)"
-                                    : "its record is unreadable";
+    std::string why = old != record                          ? "its record is unreadable"
+                      : !fs::exists(dir / "report.html", ec) ? "its report.html is gone"
+                                                             : "the results there are not of these snapshots and "
+                                                               "options (another pvm bench wrote them?)";
     if (old.is_object() && old != record)
       for (auto& [k, v] : record.items())
         if (!old.contains(k) || old[k] != v) {

@@ -99,8 +99,11 @@ class World {
   double time() const;
   int frame() const { return frame_; }
   // The frame whose simulated interval holds time t (step_frame: frame k starts at the physics step
-  // nearest k / fps), for event times in frames.
+  // nearest k / fps): the frame a push at t acts in.
   int frame_of(double t) const;
+  // The first frame that starts at or after t: the first that shows a light, occluder or look-away
+  // event beginning at t (they are tested at each frame's start).
+  int first_frame_from(double t) const;
 
   // Wheel angular speeds in rad/s (positive = forward); clamped to the motors' range.
   void set_wheel_speeds(double left, double right);

@@ -148,7 +148,9 @@ nlohmann::json folder_entry(const fs::path& dir, const fs::path& exclude, int ru
     XXH3_64bits_update(h, name.data(), name.size() + 1);  // with the terminating 0: names cannot run together
     XXH3_64bits_update(h, &size, sizeof size);
     if (!label_paths[i].empty()) {
-      const std::string content = whole_file_hash(label_paths[i]);
+      // Rules 3 hashed a label file's first and last 64 KiB, rules 4 all of it.
+      const std::string content = rules >= 4 ? whole_file_hash(label_paths[i])
+                                             : file_entry(label_paths[i]).value("hash", std::string("unreadable"));
       XXH3_64bits_update(h, content.data(), content.size() + 1);
     }
     total += size;
@@ -185,14 +187,14 @@ nlohmann::json data_fingerprint(const std::vector<std::string>& paths, int64_t f
   }
   // "rules" 2 (18 December 2026): which files of a folder count changed (a training log never, an
   // output folder holding the data no longer hides it). 3 (the same day): a folder's label files count
-  // by their content too.
+  // by their content too (first and last 64 KiB); 4 (the same day): by all of it.
   return {{"frames_per_cycle", frames_per_cycle}, {"entries", entries}, {"rules", rules}};
 }
 
 nlohmann::json data_fingerprint_as(const nlohmann::json& before, const std::vector<std::string>& paths,
                                    int64_t frames_per_cycle, const std::string& exclude_dir) {
-  const int r = before.is_object() ? before.value("rules", 1) : 3;
-  return data_fingerprint(paths, frames_per_cycle, exclude_dir, r == 2 ? 2 : 3);
+  const int r = before.is_object() ? before.value("rules", 1) : 4;
+  return data_fingerprint(paths, frames_per_cycle, exclude_dir, r == 2 || r == 3 ? r : 4);
 }
 
 std::string data_fingerprint_change(const nlohmann::json& before, const nlohmann::json& now,

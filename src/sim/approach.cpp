@@ -188,11 +188,14 @@ TrialResult run_approach_trial(Tracker& tracker, const ApproachOptions& opt, int
 namespace {
 
 std::unique_ptr<Tracker> build(const std::string& name, const ApproachOptions& o) {
-  if (name == "pvm:")
-    throw UsageError("--tracker pvm: needs the snapshot's path after 'pvm:' (e.g. pvm:runs/train/final.pvm)");
-  if (name.rfind("pvm:", 0) == 0) return std::make_unique<PvmTracker>(name.substr(4), o.settle, 1);
+  std::string low = name;  // tracker names and their prefixes are not case-sensitive (paths are)
+  std::transform(low.begin(), low.end(), low.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (low == "pvm:")
+    throw UsageError("--tracker " + name + " needs the snapshot's path after '" + name +
+                     "' (e.g. pvm:runs/train/final.pvm)");
+  if (low.rfind("pvm:", 0) == 0) return std::make_unique<PvmTracker>(name.substr(4), o.settle, 1);
   // A recorded tracker replays boxes recorded on a labeled sequence; a closed-loop trial has none.
-  if (name.rfind("recorded:", 0) == 0)
+  if (low.rfind("recorded:", 0) == 0)
     throw UsageError("--tracker " + name + ": a recorded tracker replays another tracker's boxes on a labeled "
                      "sequence, and an approach trial is a new scene steered live — use a live tracker (gt, csrt, "
                      "kcf, pvm:SNAPSHOT, ...)");
@@ -230,10 +233,9 @@ std::vector<TrackerApproach> run_approach(const ApproachOptions& o) {
   std::vector<std::unique_ptr<Tracker>> trackers;
   // Tracker names are not case-sensitive (gt, GT); snapshot paths are.
   auto key = [](const std::string& n) {
-    if (n.rfind("pvm:", 0) == 0) return n;
     std::string k = n;
     std::transform(k.begin(), k.end(), k.begin(), [](unsigned char c) { return std::tolower(c); });
-    return k;
+    return k.rfind("pvm:", 0) == 0 ? "pvm:" + n.substr(4) : k;
   };
   for (size_t a = 0; a < o.trackers.size(); ++a)
     for (size_t b = 0; b < a; ++b)

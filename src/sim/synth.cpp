@@ -219,8 +219,11 @@ nlohmann::json run_synth(const SynthOptions& o) {
       const double T = o.frames / o.fps;
       for (const auto& e : scene.events) {
         if (e.t >= T) continue;
-        // In the frames the world applies them in (World::frame_of).
-        const int f0 = world.frame_of(e.t), f1 = std::min(o.frames, world.frame_of(e.t + e.duration) + 1);
+        // In the frames the world applies them in: a push in the frame whose interval holds its time
+        // (World::frame_of); lights, the occluder and look-aways from the first frame that starts at or
+        // after their time, up to (not including) the first that starts at or after their end.
+        const int f0 = e.kind == "push" ? world.frame_of(e.t) : world.first_frame_from(e.t);
+        const int f1 = std::min(o.frames, world.first_frame_from(e.t + e.duration));
         if (e.light >= 0)
           lights.push_back({{"frame", f0}, {"end", f1}, {"light", e.light}, {"kind", e.kind}});
         else if (e.kind == "push")

@@ -287,10 +287,17 @@ int World::frame_of(double t) const {
   const double spf = 1.0 / (scene_.options.fps * m_->opt.timestep);
   auto start = [&](long k) { return static_cast<double>(std::lround(k * spf)) * m_->opt.timestep; };
   long k = std::max(0L, static_cast<long>(std::floor(t * scene_.options.fps)));
-  // The same doubles as apply_script's [t, t + dt) test, so that the two agree on every event time.
+  // Frame starts as whole physics steps (the world's own clock sums the steps, which can differ in the
+  // last bits: only an event exactly on a frame's start could be placed one frame off).
   while (k > 0 && start(k) > t) --k;
   while (start(k + 1) <= t) ++k;
   return static_cast<int>(k);
+}
+
+int World::first_frame_from(double t) const {
+  const double spf = 1.0 / (scene_.options.fps * m_->opt.timestep);
+  const int k = frame_of(t);
+  return static_cast<double>(std::lround(k * spf)) * m_->opt.timestep < t ? k + 1 : k;
 }
 
 void World::step_frame() {

@@ -253,6 +253,9 @@ int run_train(const TrainOptions& given) {
       !opt.prime)
     std::fprintf(stderr, "pvm train: --data differs from the snapshot's data list; its frames start from the first\n");
   try {
+    if (opt.prime && !given.prime && !opt.supervised)
+      throw UsageError(opt.resume_path + " is from a priming run (only the readouts learn, from labels; the predictor "
+                       "frozen for good), which goes on with its labels — resume it without --no-supervised");
     if (opt.prime && (opt.resume_path.empty() || !opt.supervised))
       throw UsageError("--prime needs --resume SNAPSHOT and --supervised: it trains only the readouts of a trained model");
     try {
@@ -400,17 +403,20 @@ int run_train(const TrainOptions& given) {
       // The periodic snapshots of the steps after it are of the run before this resume until this one
       // reaches them (and writes its own).
       ec.clear();
-      int later = 0;
+      int later = 0, beyond = 0;
+      const int64_t end_step = from + opt.steps;
       for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
         const std::string n = e.path().filename().string();
-        if (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".pvm" &&
-            std::strtoll(n.c_str() + 9, nullptr, 10) > from)
-          ++later;
+        if (n.rfind("snapshot_", 0) != 0 || e.path().extension() != ".pvm") continue;
+        const long long at = std::strtoll(n.c_str() + 9, nullptr, 10);
+        if (at > from) ++later;
+        if (at > end_step) ++beyond;
       }
       if (later > 0)
         std::fprintf(stderr, "pvm train: %d periodic snapshot(s) in %s are past step %lld, of the run before this "
-                     "resume; this run replaces each when it reaches its step\n", later, opt.out_dir.c_str(),
-                     static_cast<long long>(from));
+                     "resume: this run replaces those it reaches (up to step %lld)%s\n", later, opt.out_dir.c_str(),
+                     static_cast<long long>(from), static_cast<long long>(end_step),
+                     beyond ? fmt::format("; {} beyond it stay as they are", beyond).c_str() : "");
     }
   }
   std::ofstream csv(csv_path, append ? std::ios::app : std::ios::trunc);

@@ -294,7 +294,7 @@ TEST(SimCli, ApproachRefusesBadArguments) {
   r = pvm_cmd("approach --tracker gt,gt --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("lists 'gt' twice"), std::string::npos) << r.out;
-  r = pvm_cmd("approach --tracker recorded:TLD1.0 --trials 1 --out " + out);
+  r = pvm_cmd("approach --tracker Recorded:TLD1.0 --trials 1 --out " + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("use a live tracker"), std::string::npos) << r.out;
   r = pvm_cmd("approach --tracker pvm: --trials 1 --out " + out);

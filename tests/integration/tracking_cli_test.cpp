@@ -129,6 +129,11 @@ TEST(TrackingCli, SupervisedTrainingThenPrimingFreezesThePredictor) {
   r = pvm_cmd("train --model " + tiny + " --data " + seq + "/frames --steps 100 --out " + dir + "/plain2");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(state_hash_of(dir + "/plain2/final.pvm"), plain) << "the dataset's frames are its frames folder's";
+  // A priming run resumed without its labels: said so (it blamed a --prime nobody gave).
+  r = pvm_cmd("train --resume " + dir + "/exp2/final.pvm --no-supervised --data " + seq + "/frames --steps 5 --out " +
+              dir + "/pr");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is from a priming run"), std::string::npos) << r.out;
   r = pvm_cmd("train --resume " + dir + "/init/final.pvm --prime --data " + seq + " --steps 5 --out " + dir + "/x");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--prime needs"), std::string::npos) << r.out;
@@ -780,11 +785,15 @@ TEST(TrackingCli, FrozenSnapshotResumedSupervisedLearns) {
   EXPECT_EQ(params(dir + "/hg/final.pvm"), params(dir + "/hf/final.pvm"));
   // Resumed into the folder of another run: refused, that run left as it was (its log rows past the
   // snapshot's step were dropped, its final.pvm replaced).
-  const std::string g_final = params(dir + "/g/final.pvm");
+  const std::string h_final = params(dir + "/h/final.pvm");
+  std::ifstream hl(dir + "/h/train_log.csv");
+  const std::string h_log((std::istreambuf_iterator<char>(hl)), std::istreambuf_iterator<char>());
   r = pvm_cmd("train --resume " + dir + "/f/final.pvm --steps 5 --out " + dir + "/h");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("holds another run (final.pvm), which this one would mix with"), std::string::npos) << r.out;
-  EXPECT_EQ(params(dir + "/g/final.pvm"), g_final);
+  EXPECT_EQ(params(dir + "/h/final.pvm"), h_final);
+  std::ifstream hl2(dir + "/h/train_log.csv");
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(hl2)), std::istreambuf_iterator<char>()), h_log);
 }
 
 }  // namespace

@@ -126,7 +126,7 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
   EXPECT_NE(why.find("5 frames a cycle now, 4 when"), std::string::npos) << why;
 
   // A label file edited to the same size (its lines reordered: labels now belong to other frames) is
-  // seen (rules 3); a snapshot of rules 2, which counted names and sizes only, is compared by those.
+  // seen (rules 3 and 4); a snapshot of rules 2, which counted names and sizes only, is compared by those.
   {
     const std::string seq = dir + "/seq";
     fs::create_directories(seq);
@@ -135,7 +135,7 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
     const std::vector<std::string> sp = {seq};
     const auto labeled = data_fingerprint(sp, 1);
     const auto labeled2 = data_fingerprint(sp, 1, "", 2);
-    EXPECT_EQ(labeled["rules"], 3);
+    EXPECT_EQ(labeled["rules"], 4);
     EXPECT_EQ(labeled2["rules"], 2);
     std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << "5,6,7,8\n1,2,3,4\n";
     why = data_fingerprint_change(labeled, data_fingerprint(sp, 1), sp);
@@ -150,10 +150,13 @@ TEST(DataFingerprint, FolderCountsOnlyDataFilesOutsideTheRunsOutput) {
     for (int i = 0; i < 20000; ++i) big += std::to_string(1000 + i) + ",2,3,4\n";
     std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << big;
     const auto big_before = data_fingerprint(sp, 1);
+    const auto big_before3 = data_fingerprint(sp, 1, "", 3);
     const size_t mid = big.find("11000,");
     std::swap_ranges(big.begin() + mid, big.begin() + mid + 13, big.begin() + mid + 13);
     std::ofstream(seq + "/groundtruth_rect.txt", std::ios::trunc) << big;
     EXPECT_NE(data_fingerprint_change(big_before, data_fingerprint(sp, 1), sp), "");
+    // A rules-3 snapshot (ends of label files only) is compared by its rules: no false "labels edited".
+    EXPECT_EQ(data_fingerprint_change(big_before3, data_fingerprint_as(big_before3, sp, 1), sp), "");
   }
 
   // A folder where a file was.

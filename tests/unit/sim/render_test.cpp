@@ -235,6 +235,8 @@ TEST(SimWorld, FramesKeepToTheFrameRate) {
     for (int k = 0; k < frames; ++k) {
       // Event times map to the frame whose interval holds them (the manifest's frames are the world's).
       ASSERT_EQ(w.frame_of(w.time() + 1e-7), k) << fps << " fps";
+      ASSERT_EQ(w.first_frame_from(w.time() - 1e-7), k) << fps << " fps";
+      ASSERT_EQ(w.first_frame_from(w.time() + 1e-7), k + 1) << fps << " fps";
       w.step_frame();
       ASSERT_EQ(w.frame_of(w.time() - 1e-7), k) << fps << " fps";
     }
