@@ -283,6 +283,25 @@ int stage_stopped(int code, const std::string& what) {
   throw Error(what + " stopped with exit code " + std::to_string(code));
 }
 
+// A JSON file's content, or null when it is missing or unreadable (stage records, bench summaries).
+nlohmann::json read_json_or_null(const fs::path& path) {
+  try {
+    std::ifstream in(path);
+    if (!in) return nullptr;
+    return parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
+  } catch (const nlohmann::json::exception&) {
+    return nullptr;
+  }
+}
+
+// The first key of `record` that `old` lacks or has otherwise ("" when none: same keys and values).
+std::string first_difference(const nlohmann::json& old, const nlohmann::json& record) {
+  if (!old.is_object()) return "";
+  for (auto& [k, v] : record.items())
+    if (!old.contains(k) || old[k] != v) return k;
+  return "";
+}
+
 // What a stage was run with (its folder's stage.json): a stage is reused or continued only for the
 // same model, seed, data, snapshots, steps and rates.
 nlohmann::json stage_record(const TrainOptions& t, const nlohmann::json& model) {
@@ -342,24 +361,13 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
   }
   if (fs::exists(from, ec)) {
     if (fs::exists(rec, ec)) {
-      nlohmann::json old;
-      try {
-        std::ifstream in(rec);
-        old = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
-      } catch (const nlohmann::json::exception&) {
-        old = nullptr;
-      }
+      nlohmann::json old = read_json_or_null(rec);
       // Records written before the resumed snapshot's hash was kept match on the rest.
       if (old.is_object() && record.contains("resume_state_hash") && !old.contains("resume_state_hash"))
         old["resume_state_hash"] = record["resume_state_hash"];
       if (old != record) {
-        std::string key = "the record is unreadable";
-        if (old.is_object())
-          for (auto& [k, v] : record.items())
-            if (!old.contains(k) || old[k] != v) {
-              key = "'" + k + "' differs";
-              break;
-            }
+        const std::string k = first_difference(old, record);
+        const std::string key = k.empty() ? "the record is unreadable" : "'" + k + "' differs";
         throw UsageError(fmt::format("{} in {} was run with another configuration ({}) — delete {} to run it again, "
                                      "or give the experiment another \"out\"",
                                      what, dir.string(), key, dir.string()));
@@ -427,14 +435,7 @@ std::string executable_hash() {
 // state hash, the data, the options, the number of trackers): another `pvm bench` into the folder
 // replaced them, and the stage record alone still vouched for them.
 bool summary_is_of(const fs::path& summary, const BenchOptions& b, const nlohmann::json& record) {
-  nlohmann::json j;
-  try {
-    std::ifstream in(summary);
-    if (!in) return false;
-    j = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
-  } catch (const nlohmann::json::exception&) {
-    return false;
-  }
+  const nlohmann::json j = read_json_or_null(summary);
   if (!j.is_object() || !j.contains("run") || !j["run"].is_object() || !j.contains("trackers")) return false;
   const nlohmann::json& run = j["run"];
   auto abs = [](const std::string& p) {
@@ -481,13 +482,7 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
                                  {"executable", executable_hash()}};
   std::error_code ec;
   if (fs::exists(rec, ec)) {
-    nlohmann::json old;
-    try {
-      std::ifstream in(rec);
-      old = parse_json(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()));
-    } catch (const nlohmann::json::exception&) {
-      old = nullptr;
-    }
+    const nlohmann::json old = read_json_or_null(rec);
     if (old == record && fs::exists(dir / "report.html", ec) && summary_is_of(dir / "summary.json", b, record)) {
       std::printf("   (reusing %s: %s holds the results of these snapshots, data and options)\n", what.c_str(),
                   (dir / "summary.json").c_str());
@@ -497,12 +492,8 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
                       : !fs::exists(dir / "report.html", ec) ? "its report.html is gone"
                                                              : "the results there are not of these snapshots and "
                                                                "options (another pvm bench wrote them?)";
-    if (old.is_object() && old != record)
-      for (auto& [k, v] : record.items())
-        if (!old.contains(k) || old[k] != v) {
-          why = k == "snapshots" ? "a snapshot changed" : "'" + k + "' changed";
-          break;
-        }
+    if (const std::string k = old != record ? first_difference(old, record) : ""; !k.empty())
+      why = k == "snapshots" ? "a snapshot changed" : "'" + k + "' changed";
     std::printf("   (running %s again: %s since %s)\n", what.c_str(), why.c_str(), rec.c_str());
     fs::remove(rec, ec);
     if (ec) throw UsageError("cannot remove " + rec.string() + ": " + ec.message() + " — check the folder");
