@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <condition_variable>
 #include <mutex>
 #include <sstream>
@@ -363,6 +364,40 @@ void Network::gather_signal(int u, const uint8_t* frame, const float* pub_in, fl
   }
 }
 
+// The layer statistics' sums of one unit (sum |S - Pred| and sum |S - S_prev| over its signal, in double):
+// eight partial sums (value i in sum i mod 8) for the first 8 * floor(n / 8) values, combined in a fixed
+// tree, then the rest in order. One running sum per statistic was a chain of dependent double additions, 2 % of a frozen
+// visit of paper_green_ball_192 (docs/performance.md); the figures are diagnostics (logs, dashboard),
+// so only their last bits change, the same for every thread count.
+static void layer_stat_sums(const float* sig, const float* pred, const float* past, int n, double& err,
+                            double& pers) {
+  typedef float v4f __attribute__((vector_size(16)));
+  typedef double v4d __attribute__((vector_size(32)));
+  typedef long long v4l __attribute__((vector_size(32)));
+  const v4l magnitude = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+  auto load = [](const float* q) {
+    v4f v;
+    std::memcpy(&v, q, sizeof v);
+    return __builtin_convertvector(v, v4d);
+  };
+  auto absolute = [&](v4d v) { return reinterpret_cast<v4d>(reinterpret_cast<v4l>(v) & magnitude); };
+  v4d e0 = {0, 0, 0, 0}, e1 = e0, p0 = e0, p1 = e0;
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const v4d s0 = load(sig + i), s1 = load(sig + i + 4);
+    e0 += absolute(s0 - load(pred + i));
+    e1 += absolute(s1 - load(pred + i + 4));
+    p0 += absolute(s0 - load(past + i));
+    p1 += absolute(s1 - load(past + i + 4));
+  }
+  const v4d e = e0 + e1, p = p0 + p1;
+  err = (e[0] + e[1]) + (e[2] + e[3]);
+  pers = (p[0] + p[1]) + (p[2] + p[3]);
+  for (; i < n; ++i) {
+    err += std::fabs(static_cast<double>(sig[i]) - pred[i]);
+    pers += std::fabs(static_cast<double>(sig[i]) - past[i]);
+  }
+}
 // Features of S_t (§2.2) and the context (§2.3) into the next input vector; updates past and the
 // integral; records the layer statistics. Keeps S_{t-1} in s.old_past for the training targets.
 void Network::build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s) {
@@ -401,10 +436,10 @@ void Network::build_next_input(int u, const float* sig, const float* pub_in, flo
     }
     off += n;
   }
+  layer_stat_sums(sig, pred, past, ut.signal_size, err, pers);
+  float* __restrict old_past = s.old_past.data();
   for (int i = 0; i < ut.signal_size; ++i) {
-    err += std::fabs(static_cast<double>(sig[i]) - pred[i]);
-    pers += std::fabs(static_cast<double>(sig[i]) - past[i]);
-    s.old_past[i] = past[i];
+    old_past[i] = past[i];
     integ[i] = tau * integ[i] + (1.0f - tau) * sig[i];
     past[i] = sig[i];
   }
