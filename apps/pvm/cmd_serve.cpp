@@ -151,10 +151,11 @@ void add_serve_commands(CLI::App& app, std::vector<Subcommand>& out) {
   sub->add_option("--snapshot", o->snapshot, "trained snapshot (.pvm)")->required();
   sub->add_option("--data", o->data, "video file, image folder or image")->required();
   sub->add_option("--out", o->out, "output video (.mp4, or .avi for MJPG)")->required();
-  sub->add_option("--settle", o->settle, "steps per frame (default: the spec's settle_steps)");
-  sub->add_option("--png-every", o->png_every, "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video");
-  sub->add_option("--max-frames", o->max_frames, "stop after N frames (default: all)");
-  sub->add_option("--threads", o->threads, "worker threads (default 1)");
+  add_integer_option(sub, "--settle", o->settle, "steps per frame (default: the spec's settle_steps)");
+  add_integer_option(sub, "--png-every", o->png_every,
+                     "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video");
+  add_integer_option(sub, "--max-frames", o->max_frames, "stop after N frames (default: all)");
+  add_integer_option(sub, "--threads", o->threads, "worker threads (default 1)");
   sub->add_option("--fps", o->fps, "frame rate of the video (default 20)");
   out.push_back({sub, [o] { return cmd_render(*o); }});
 }

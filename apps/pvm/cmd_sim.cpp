@@ -63,11 +63,11 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                                    "Render labeled synthetic sequences in the virtual world (MuJoCo room, "
                                    "green ball, distractors, changing lights) in pvm's sequence format, "
                                    "with a manifest");
-  synth->add_option("--scenes", sa->o.scenes, "number of sequences (one seeded scene each)")->required();
-  synth->add_option("--frames", sa->o.frames, "frames per sequence")->required();
+  add_integer_option(synth, "--scenes", sa->o.scenes, "number of sequences (one seeded scene each)")->required();
+  add_integer_option(synth, "--frames", sa->o.frames, "frames per sequence")->required();
   synth->add_option("--size", sa->size, "frame size: N (square) or WxH (default 96)");
   synth->add_option("--seed", sa->o.seed, "seed: the same seed gives the same frames (default 1)")
-      ->check(pvm::kSeedCheck);
+      ->transform(pvm::kSeedCheck);
   synth->add_option("--out", sa->o.out, "output folder (replaced if it holds an earlier synth output)")->required();
   synth->add_option("--object", sa->object, "target object: ball (the green ball, default), box or cylinder");
   synth->add_option("--camera", sa->camera, "handheld (wandering, shaking; default) or robot (the robot's camera)");
@@ -112,13 +112,13 @@ void add_sim_commands(CLI::App& app, std::vector<Subcommand>& out) {
                  "comma-separated trackers: gt (ground truth), csrt, kcf, hs, ..., pvm:SNAPSHOT (several snapshots of "
                  "one run give success against training steps)")
       ->required();
-  ap->add_option("--trials", aa->o.trials, "trials per tracker (default 20)");
-  ap->add_option("--seed", aa->o.seed, "seed of the trial layouts (default 1)")->check(pvm::kSeedCheck);
+  add_integer_option(ap, "--trials", aa->o.trials, "trials per tracker (default 20)");
+  ap->add_option("--seed", aa->o.seed, "seed of the trial layouts (default 1)")->transform(pvm::kSeedCheck);
   ap->add_option("--out", aa->o.out, "output folder: summary.json, summary.csv, trials.csv, videos/")->required();
-  ap->add_option("--videos", aa->o.videos, "annotated MP4s of the first K trials of each tracker (default 0)");
-  ap->add_option("--size", aa->o.size, "robot camera resolution, square (default 96)");
+  add_integer_option(ap, "--videos", aa->o.videos, "annotated MP4s of the first K trials of each tracker (default 0)");
+  add_integer_option(ap, "--size", aa->o.size, "robot camera resolution, square (default 96)");
   ap->add_option("--time-limit", aa->o.time_limit, "simulated seconds per trial (default 20, the paper's)");
-  ap->add_option("--settle", aa->o.settle, "PVM settle steps per frame (default: the snapshot's spec)");
+  add_integer_option(ap, "--settle", aa->o.settle, "PVM settle steps per frame (default: the snapshot's spec)");
   ap->add_flag("--no-distractors", aa->no_distractors, "no distractor objects in the room");
   ap->add_flag("--no-light-events", aa->no_lights, "lights stay as they are");
   ap->add_flag("--no-progress", aa->no_progress, "no progress display");

@@ -384,14 +384,15 @@ void add_speed_commands(CLI::App& app, std::vector<Subcommand>& out) {
                                  "stream bandwidths, steps/s learning / frozen / inference-only, fraction of the "
                                  "roofline, thread scaling, memory (docs/performance.md)");
   sub->add_option("--model", o->models, "model spec or model_zoo name; repeatable (default paper_green_ball)");
-  auto* hidden = sub->add_option("--hidden", o->hidden,
-                                 "override hidden_block_size (e.g. 10: paper_green_ball with 3.3x the parameters)");
-  sub->add_option("--threads", o->threads, "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
+  auto* hidden = add_integer_option(sub, "--hidden", o->hidden,
+                                    "override hidden_block_size (e.g. 10: paper_green_ball with 3.3x the parameters)");
+  add_integer_option(sub, "--threads", o->threads,
+                     "thread counts to measure, e.g. --threads 1 2 (default: 1 and all cores)")
       ->delimiter(',');
   sub->add_option("--seconds", o->seconds,
                   "seconds of each timed run, and of each stream sample between runs (default 0.25)");
-  sub->add_option("--repeats", o->repeats,
-                  "rounds per figure (a timed run between two stream samples); medians are reported (default 12)");
+  add_integer_option(sub, "--repeats", o->repeats,
+                     "rounds per figure (a timed run between two stream samples); medians are reported (default 12)");
   sub->add_option("--kernels", o->kernels, "kernel implementation: avx512 or portable (default: the best available)");
   sub->add_flag("--no-inference", o->no_inference, "skip the inference-only (no momenta) runs");
   sub->add_flag("--phases", o->phases,

@@ -75,12 +75,36 @@ int cmd_info(const std::string& path, bool json) {
 const CLI::Validator kPortCheck(
     [](std::string& v) {
       int p = -1;
-      const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), p);
-      return ec == std::errc() && end == v.data() + v.size() && p >= 0 && p <= 65535
-                 ? std::string()
-                 : v + " is not a port — give 0 (any free port) or 1..65535";
+      bool out_of_range = false;
+      if (v.empty()) return std::string();  // named as an empty value after parsing
+      if (!pvm::parse_whole_number(v, p, out_of_range) || p < 0 || p > 65535)
+        return v + " is not a port — give 0 (any free port) or 1..65535";
+      v = std::to_string(p);  // in plain digits: CLI11 read "010" as 8
+      return std::string();
     },
-    "PORT");
+    "PORT", pvm::kWholeNumberCheck);
+
+namespace pvm {
+
+std::string unchecked_integer_option(CLI::App& app) {
+  for (CLI::Option* o : app.get_options()) {
+    const std::string type = o->get_type_name();
+    const std::string base = type.substr(0, type.find(':'));
+    if (base != "INT" && base != "UINT") continue;
+    bool checked = false;
+    try {
+      checked = o->get_validator(kWholeNumberCheck)->get_modifying();  // ->check would keep "010" for CLI11
+    } catch (const CLI::OptionNotFound&) {
+    }
+    if (!checked) return (app.get_parent() ? app.get_name() + " " : std::string()) + o->get_name();
+  }
+  for (CLI::App* s : app.get_subcommands([](const CLI::App*) { return true; }))
+    if (std::string u = unchecked_integer_option(*s); !u.empty())
+      return (app.get_parent() ? app.get_name() + " " : std::string()) + u;
+  return "";
+}
+
+}  // namespace pvm
 
 int main(int argc, char** argv) {
   // A write past the file-size limit then fails with EFBIG and is reported like a full disk, instead
@@ -113,17 +137,18 @@ int main(int argc, char** argv) {
   train->add_option("--data", topt.data,
                     "frame source: video file, image folder, image, or camera:N; repeat for a list played in order "
                     "and cycled (default with --resume: the snapshot's list)");
-  train->add_option("--steps", topt.steps, "number of steps to run now")->required();
-  train->add_option("--threads", topt.threads, "worker threads (default: all cores); results do not depend on it");
+  pvm::add_integer_option(train, "--steps", topt.steps, "number of steps to run now")->required();
+  pvm::add_integer_option(train, "--threads", topt.threads,
+                          "worker threads (default: all cores); results do not depend on it");
   auto* train_seed =
-      train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->check(pvm::kSeedCheck);
+      train->add_option("--seed", topt.seed, "seed of the initial weights (default 1)")->transform(pvm::kSeedCheck);
   train->add_option("--out", topt.out_dir, "output folder for snapshots and train_log.csv (default runs/train)");
   auto* snapshot_every =
-      train->add_option("--snapshot-every", topt.snapshot_every,
-                        "write a snapshot every K steps (default 100000; a resumed run keeps its snapshot's)");
-  auto* log_every = train->add_option("--log-every", topt.log_every,
-                                      "log (CSV, plain progress lines) every K steps (default 1000; a resumed run "
-                                      "keeps its snapshot's)");
+      pvm::add_integer_option(train, "--snapshot-every", topt.snapshot_every,
+                              "write a snapshot every K steps (default 100000; a resumed run keeps its snapshot's)");
+  auto* log_every = pvm::add_integer_option(train, "--log-every", topt.log_every,
+                                            "log (CSV, plain progress lines) every K steps (default 1000; a resumed "
+                                            "run keeps its snapshot's)");
   train->add_flag("--frozen", topt.frozen, "run with learning frozen: forward passes and features only");
   auto* supervised_flag = train->add_flag("--supervised,!--no-supervised", topt.supervised,
                   "train the readouts too, on labeled sequences (--data: OTB, VOT, TLD, zip export, CSV or pvm "
@@ -138,10 +163,10 @@ int main(int argc, char** argv) {
   pvm::ServeOptions sopt;
   train->add_option("--console", sopt.console_port,
                     "open a line-based TCP console on PORT (nc/telnet; `help` lists the commands; 0 = any free port)")
-      ->check(kPortCheck);
+      ->transform(kPortCheck);
   train->add_option("--dashboard", sopt.dashboard_port,
                     "serve a live web dashboard on PORT (panels, error curves, command buttons; 0 = any free port)")
-      ->check(kPortCheck);
+      ->transform(kPortCheck);
   auto* train_listen = train->add_option("--listen", sopt.listen,
                     "address the console and dashboard listen on (default 127.0.0.1; another address needs a token)");
   auto* train_token = train->add_option("--token", sopt.token,
@@ -159,13 +184,15 @@ int main(int argc, char** argv) {
       ->required();
   bench->add_option("--out", bopt.out_dir, "output folder (default runs/bench)");
   bench->add_option("--protocol", bopt.protocol, "pvm (the paper's: 96x96, presence counts) or otb (one-pass evaluation)");
-  bench->add_option("--resolution", bopt.resolution, "benchmark resolution for --protocol pvm (default 96)");
-  bench->add_option("--settle", bopt.settle, "PVM settle steps per frame (default: the snapshot's spec: paper 4, reference 1)");
-  bench->add_option("--jobs", bopt.jobs, "trackers run in parallel (default 2)");
+  pvm::add_integer_option(bench, "--resolution", bopt.resolution,
+                          "benchmark resolution for --protocol pvm (default 96)");
+  pvm::add_integer_option(bench, "--settle", bopt.settle,
+                          "PVM settle steps per frame (default: the snapshot's spec: paper 4, reference 1)");
+  pvm::add_integer_option(bench, "--jobs", bopt.jobs, "trackers run in parallel (default 2)");
   bench->add_flag("--reference-baselines", bopt.reference_baselines,
                   "center tracker 20% and the reference's perturbed GT instead of the paper's 10% / ±40%");
   bench->add_flag("--videos", bopt.videos, "also write an annotated video per sequence (GT and every tracker's box)");
-  bench->add_option("--seed", bopt.seed, "seed of randomized baselines (default 1)")->check(pvm::kSeedCheck);
+  bench->add_option("--seed", bopt.seed, "seed of randomized baselines (default 1)")->transform(pvm::kSeedCheck);
 
   pvm::TrackOptions kopt;
   auto* track = app.add_subcommand("track", "Track with a trained PVM on any video or camera");
@@ -173,15 +200,16 @@ int main(int argc, char** argv) {
   track->add_option("--data", kopt.data, "video file, image folder or camera:N")->required();
   track->add_option("--out", kopt.out_csv, "write boxes (native pixels) as CSV: frame,x,y,w,h,score");
   track->add_option("--video", kopt.out_video, "write an MP4 with the heatmap overlay and the box");
-  track->add_option("--settle", kopt.settle, "settle steps per frame (default: the spec's)");
-  track->add_option("--resolution", kopt.resolution, "tracking resolution (default 96)");
-  track->add_option("--max-frames", kopt.max_frames, "stop after N frames (default: all; a camera runs until stopped)");
+  pvm::add_integer_option(track, "--settle", kopt.settle, "settle steps per frame (default: the spec's)");
+  pvm::add_integer_option(track, "--resolution", kopt.resolution, "tracking resolution (default 96)");
+  pvm::add_integer_option(track, "--max-frames", kopt.max_frames,
+                          "stop after N frames (default: all; a camera runs until stopped)");
   pvm::ServeOptions ksopt;
   track->add_option("--dashboard", ksopt.dashboard_port,
                     "serve the live dashboard on PORT (panels, heatmaps, tracking box; pause/step/finish; 0 = any free port)")
-      ->check(kPortCheck);
+      ->transform(kPortCheck);
   track->add_option("--console", ksopt.console_port, "open the TCP console on PORT (run control and `get`; 0 = any free port)")
-      ->check(kPortCheck);
+      ->transform(kPortCheck);
   auto* track_listen = track->add_option("--listen", ksopt.listen, "address for --dashboard/--console (default 127.0.0.1; another needs a token)");
   auto* track_token = track->add_option("--token", ksopt.token, "token for --dashboard/--console (generated for a non-local --listen)");
 
@@ -205,6 +233,14 @@ int main(int argc, char** argv) {
   pvm::add_sim_commands(app, more);
   pvm::add_serve_commands(app, more);
   pvm::add_speed_commands(app, more);
+  // An integer option without whole_number_check would be clamped or wrapped round by CLI11 again.
+  if (const std::string o = pvm::unchecked_integer_option(app); !o.empty()) {
+    std::fprintf(stderr,
+                 "pvm: internal error: pvm %s reads an integer without the transform pvm::whole_number_check — "
+                 "please report it\n",
+                 o.c_str());
+    return 3;
+  }
 
   // An unknown word where a subcommand is expected is named (CLI11 would only say that one is required).
   std::string path = "pvm";  // the subcommand given ("pvm synth"), for the help hint of a parse error

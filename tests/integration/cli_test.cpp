@@ -298,8 +298,10 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
   }
   Result conv = pvm("synth --scenes abc");
-  EXPECT_NE(conv.out.find("pvm: Could not convert: --scenes = abc — pvm synth --help lists the options"),
-            std::string::npos) << conv.out;
+  EXPECT_NE(conv.out.find("pvm: --scenes: 'abc' is not a whole number — give one from -2147483648 to 2147483647 in "
+                          "decimal digits — pvm synth --help lists the options"),
+            std::string::npos)
+      << conv.out;
   EXPECT_EQ(pvm("--help").code, 0);
   EXPECT_EQ(pvm("train --help").code, 0);
   // Options that contradict each other, or mean nothing without another.
@@ -369,6 +371,85 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
   c = pvm("data check " + dir + "/fifo_data");
   EXPECT_EQ(c.code, 1) << c.out;
   EXPECT_NE(c.out.find("is neither a file nor a folder"), std::string::npos) << c.out;
+}
+
+// Integer options past their type's range: CLI11 read --steps and --max-frames 99999999999999999999 as
+// 9223372036854775807 (train said so, render rendered every frame), and an int one failed as "Could not
+// convert"; "0x10" was 16. Now a one-line error naming the option, the value and the range, exit 2, for
+// every integer option of every subcommand, before anything is read or written.
+TEST(CliBadInput, IntegerOptionsOutsideTheirRangeAreOneLineErrors) {
+  const std::string dir = temp_dir("int_range");
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  const std::string big = "99999999999999999999";
+  const std::string int64_range = "from -9223372036854775808 to 9223372036854775807";
+  const std::string int_range = "from -2147483648 to 2147483647";
+  struct Case {
+    std::string args, needle;
+  };
+  const Case cases[] = {
+      {"train --model " + tiny + " --data x --steps " + big,
+       "--steps: " + big + " is out of range — give a whole number " + int64_range},
+      {"train --model " + tiny + " --data x --steps 1 --snapshot-every " + big,
+       "--snapshot-every: " + big + " is out of range"},
+      {"train --model " + tiny + " --data x --steps 1 --log-every -" + big,
+       "--log-every: -" + big + " is out of range"},
+      {"train --model " + tiny + " --data x --steps 1 --threads 2147483648",
+       "--threads: 2147483648 is out of range — give a whole number " + int_range},
+      {"train --model " + tiny + " --data x --steps 1 --seed -1",
+       "--seed: -1 is out of range — give a whole number from 0 to 18446744073709551615"},
+      {"train --model " + tiny + " --data x --steps 1 --seed 18446744073709551616",
+       "--seed: 18446744073709551616 is out of range"},
+      {"train --model " + tiny + " --data x --steps 0x10",
+       "--steps: '0x10' is not a whole number — give one " + int64_range + " in decimal digits"},
+      {"train --model " + tiny + " --data x --steps 1e3", "--steps: '1e3' is not a whole number"},
+      {"train --model " + tiny + " --data x --steps 1 --console 99999999999999999999",
+       "--console: " + big + " is not a port"},
+      {"render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --max-frames " + big,
+       "--max-frames: " + big + " is out of range — give a whole number " + int64_range},
+      {"render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --png-every " + big,
+       "--png-every: " + big + " is out of range — give a whole number " + int_range},
+      {"track --snapshot s.pvm --data x --max-frames " + big, "--max-frames: " + big + " is out of range"},
+      {"synth --scenes 1 --frames " + big + " --out " + dir + "/s",
+       "--frames: " + big + " is out of range — give a whole number " + int_range},
+      {"synth --scenes 3000000000 --frames 10 --out " + dir + "/s", "--scenes: 3000000000 is out of range"},
+      {"bench --trackers null --data x --out " + dir + "/b --jobs " + big, "--jobs: " + big + " is out of range"},
+      {"approach --tracker gt --out " + dir + "/a --trials 1e3", "--trials: '1e3' is not a whole number"},
+      {"bench-speed --model tiny --threads 1,99999999999", "--threads: 99999999999 is out of range"},
+  };
+  for (const auto& c : cases) {
+    Result r = pvm(c.args);
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_EQ(r.out.rfind("pvm: ", 0), 0u) << c.args << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find(c.needle), std::string::npos) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find("--help lists the options"), std::string::npos) << c.args << ": " << r.out;
+  }
+  EXPECT_TRUE(fs::is_empty(dir));
+  // Values in range keep their own checks, after parsing.
+  Result r = pvm("render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --max-frames -1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--max-frames -1: give a number of frames >= 1"), std::string::npos) << r.out;
+  r = pvm("train --model " + tiny + " --data x --steps 9223372036854775807");
+  EXPECT_NE(r.out.find("--steps 9223372036854775807: at most 4611686018427387904"), std::string::npos) << r.out;
+}
+
+// Whole numbers in range read as before, in decimal: blanks around them and a sign are fine, and a
+// leading zero is not octal ("010" was 8 steps, and a seed 010, which the seed check took for decimal,
+// ran seed 8).
+TEST(Cli, IntegerOptionsReadInDecimal) {
+  const std::string frames = make_frames("int_decimal_frames", 12);
+  const std::string dir = temp_dir("int_decimal");
+  const std::string tiny = source_path("model_zoo/tiny.json");
+  Result r = pvm("train --model " + tiny + " --data " + frames +
+                 " --steps 010 --seed 010 --log-every ' 5' --threads +1 --no-progress --out " + dir + "/t");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto info = nlohmann::json::parse(pvm("info --json " + dir + "/t/final.pvm").out);
+  EXPECT_EQ(info["step"], 10);
+  EXPECT_EQ(info["seed"], 10);
+  r = pvm("render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir +
+          "/r.mp4 --settle 1 --max-frames 5");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("pvm render: 5 frames"), std::string::npos) << r.out;
 }
 
 // Paths need not be UTF-8 on Linux: a data folder named with a byte 0xff trains and snapshots (the
