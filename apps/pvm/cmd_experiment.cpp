@@ -303,11 +303,44 @@ std::string first_difference(const nlohmann::json& old, const nlohmann::json& re
 }
 
 // What a stage was run with (its folder's stage.json): a stage is reused or continued only for the
-// same model, seed, data, snapshots, steps and rates.
+// same model, seed, data, snapshots, steps and rates. A stage that continues a snapshot (priming) runs
+// with that snapshot's seed and model whatever `t` and `model` say: its record names those, as the
+// snapshot has them (metadata "seed" and "spec"), and the snapshot's state hash. (Its record said
+// seed 1 and model null, the defaults: see run_stage for those records.)
 nlohmann::json stage_record(const TrainOptions& t, const nlohmann::json& model) {
-  return {{"model", model},         {"resume", t.resume_path},     {"seed", t.seed},
-          {"data", t.data},         {"snapshot_at", t.snapshot_at}, {"steps", t.steps},
-          {"supervised", t.supervised}, {"rate", t.supervised_rate_override}, {"prime", t.prime}};
+  nlohmann::json r = {{"model", model},
+                      {"resume", t.resume_path},
+                      {"seed", t.seed},
+                      {"data", t.data},
+                      {"snapshot_at", t.snapshot_at},
+                      {"steps", t.steps},
+                      {"supervised", t.supervised},
+                      {"rate", t.supervised_rate_override},
+                      {"prime", t.prime}};
+  if (!t.resume_path.empty()) {
+    const LoadedNetwork ln = load_network(t.resume_path, 1, NetworkOptions{.inference_only = true});
+    r["seed"] = ln.net->seed();
+    r["model"] = ln.meta.value("spec", nlohmann::json());
+    r["resume_state_hash"] = ln.meta.value("state_hash", "");
+  }
+  return r;
+}
+
+// Writes a stage record whole or not at all (a record cut short by a full disk made the stage "from
+// another configuration").
+void write_stage_record(const fs::path& rec, const nlohmann::json& record) {
+  std::error_code ec;
+  const fs::path tmp = rec.string() + ".partial";
+  {
+    std::ofstream out(tmp);
+    out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    if (!out) {
+      fs::remove(tmp, ec);
+      throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
+    }
+  }
+  fs::rename(tmp, rec, ec);
+  if (ec) throw UsageError("cannot write " + rec.string() + ": " + ec.message() + " — check the folder");
 }
 
 int64_t snapshot_step(const std::string& path) {
@@ -344,8 +377,7 @@ std::string stage_data_change(const std::string& snap, const std::vector<std::st
 int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::json& model = nullptr) {
   const fs::path dir = t.out_dir;
   const fs::path fin = dir / "final.pvm", rec = dir / "stage.json";
-  nlohmann::json record = stage_record(t, model);
-  if (!t.resume_path.empty()) record["resume_state_hash"] = snapshot_state_hash(t.resume_path);
+  const nlohmann::json record = stage_record(t, model);
   std::error_code ec;
   const int64_t target = (t.resume_path.empty() ? 0 : snapshot_step(t.resume_path)) + t.steps;
   // A stage killed outright (SIGKILL, out of memory, a full disk) may have left no final.pvm but
@@ -365,12 +397,28 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
       // Records written before the resumed snapshot's hash was kept match on the rest.
       if (old.is_object() && record.contains("resume_state_hash") && !old.contains("resume_state_hash"))
         old["resume_state_hash"] = record["resume_state_hash"];
+      // Records of a stage that continues a snapshot written before they named its seed and model said
+      // seed 1 and model null, whatever the snapshot had: the snapshot (by state hash) fixes both, so
+      // they match on the rest, and are rewritten with the snapshot's.
+      const bool placeholders = old.is_object() && !t.resume_path.empty() && old.contains("model") &&
+                                old["model"].is_null() && old.contains("seed") && old["seed"] == 1;
+      if (placeholders) {
+        old["seed"] = record["seed"];
+        old["model"] = record["model"];
+      }
       if (old != record) {
         const std::string k = first_difference(old, record);
         const std::string key = k.empty() ? "the record is unreadable" : "'" + k + "' differs";
         throw UsageError(fmt::format("{} in {} was run with another configuration ({}) — delete {} to run it again, "
                                      "or give the experiment another \"out\"",
                                      what, dir.string(), key, dir.string()));
+      }
+      if (placeholders) {
+        write_stage_record(rec, record);
+        std::printf(
+            "   (%s: %s, written by an earlier pvm, said seed 1 and model null; it now names the seed "
+            "(%s) and model of %s, which the stage continues)\n",
+            what.c_str(), rec.c_str(), record["seed"].dump().c_str(), t.resume_path.c_str());
       }
     }
     const int64_t done = snapshot_step(from.string());
@@ -408,11 +456,7 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
     return run_train(r);
   }
   fs::create_directories(dir, ec);
-  {
-    std::ofstream out(rec);
-    out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
-    if (!out) throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
-  }
+  write_stage_record(rec, record);
   return run_train(t);
 }
 
@@ -500,17 +544,7 @@ int run_bench_stage(const BenchOptions& b, const std::string& what) {
   }
   const int rc = cmd_bench(b);
   if (rc != 0) return rc;
-  const fs::path tmp = dir / "stage.json.partial";
-  {
-    std::ofstream out(tmp);
-    out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
-    if (!out) {
-      fs::remove(tmp, ec);
-      throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
-    }
-  }
-  fs::rename(tmp, rec, ec);
-  if (ec) throw UsageError("cannot write " + rec.string() + ": " + ec.message() + " — check the folder");
+  write_stage_record(rec, record);
   return 0;
 }
 

@@ -520,6 +520,74 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   EXPECT_NE(r.out.find("unknown key 'snapshot'"), std::string::npos) << r.out;
 }
 
+// A priming stage's record names the seed and model it ran with: those of the snapshot it continues,
+// which its own snapshot has too (it said "seed": 1 and "model": null, the defaults). A record written
+// so by an earlier pvm is still reused, and rewritten with the snapshot's; one with another seed is not.
+TEST(TrackingCli, PrimingStageRecordsTheSeedAndModelOfItsSnapshot) {
+  const std::string train = make_labeled("prime_rec_train", 30, 0);
+  const std::string test = make_labeled("prime_rec_test", 12, 1);
+  const std::string dir = temp_dir("prime_rec");
+  const nlohmann::json c = {{"model", source_path("model_zoo/tiny.json")},
+                            {"snapshots", {20}},
+                            {"pretrain", {train + "/frames"}},
+                            {"prime", {train}},
+                            {"prime_rates", {0.05}},
+                            {"prime_steps", 10},
+                            {"test", {test}},
+                            {"trackers", ""},
+                            {"seed", 7},
+                            {"threads", 1}};
+  std::ofstream(dir + "/exp2.json") << c.dump();
+  const std::string cmd = "experiment exp2 --config " + dir + "/exp2.json --out " + dir + "/e2";
+  Result r = pvm_cmd(cmd);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string stage = dir + "/e2/prime_rate_0.05_from_0000000020";
+  const auto record = nlohmann::json::parse(std::ifstream(stage + "/stage.json"));
+  const auto primed = nlohmann::json::parse(pvm_cmd("info --json " + stage + "/final.pvm").out);
+  const auto pretrained = nlohmann::json::parse(pvm_cmd("info --json " + dir + "/e2/pretrain/final.pvm").out);
+  EXPECT_EQ(record["seed"], 7);
+  EXPECT_EQ(record["seed"], primed["seed"]);
+  ASSERT_TRUE(record["model"].is_object()) << record.dump();
+  EXPECT_EQ(record["model"], primed["spec"]);
+  EXPECT_EQ(record["model"], pretrained["spec"]);
+  EXPECT_EQ(record["model"]["name"], "tiny");
+  EXPECT_EQ(record["resume_state_hash"], pretrained["state_hash"]);
+  // The record an earlier pvm wrote (and older still: without the resumed snapshot's hash) is reused.
+  nlohmann::json old = record;
+  old["seed"] = 1;
+  old["model"] = nullptr;
+  old.erase("resume_state_hash");
+  std::ofstream(stage + "/stage.json", std::ios::trunc) << old.dump(2);
+  const std::string primed_hash = state_hash_of(stage + "/final.pvm");
+  r = pvm_cmd(cmd);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("said seed 1 and model null; it now names the seed (7) and model of " + dir +
+                       "/e2/pretrain/final.pvm"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("reusing priming"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("reusing benchmark"), std::string::npos) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(stage + "/stage.json")), record);
+  EXPECT_EQ(state_hash_of(stage + "/final.pvm"), primed_hash);
+  r = pvm_cmd(cmd);  // now as this pvm writes it: nothing to say
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.out.find("said seed 1"), std::string::npos) << r.out;
+  // Another seed or model in the record is another configuration, as before.
+  nlohmann::json other = record;
+  other["seed"] = 3;
+  std::ofstream(stage + "/stage.json", std::ios::trunc) << other.dump(2);
+  r = pvm_cmd(cmd);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("was run with another configuration ('seed' differs)"), std::string::npos) << r.out;
+  other = old;
+  other["seed"] = 7;
+  other["model"] = {{"name", "tiny"}};
+  std::ofstream(stage + "/stage.json", std::ios::trunc) << other.dump(2);
+  r = pvm_cmd(cmd);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("was run with another configuration ('model' differs)"), std::string::npos) << r.out;
+}
+
 // An experiment stopped by SIGINT exits 130 like `pvm train`, with its training stage's final.pvm part
 // way (which the next run continues: ExperimentsOneAndTwoEndToEnd).
 TEST(TrackingCli, ExperimentStoppedBySigintExits130) {
