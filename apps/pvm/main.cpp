@@ -1,6 +1,5 @@
 // The `pvm` command line: subcommands over the library (info, train, bench, track, data, experiment; the
 // others are added by the cmd_*.cpp files through commands.h).
-#include <charconv>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
