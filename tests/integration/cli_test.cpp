@@ -702,7 +702,7 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
   ASSERT_EQ(pvm("train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
                 " --steps 5 --out " + dir + "/t").code, 0);
   std::ofstream(dir + "/keep.csv") << "mine";
-  for (const std::string cmd : {"render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir +
+  for (const std::string& cmd : {"render --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + dir +
                                     "/r.mp4",
                                 "track --snapshot " + dir + "/t/final.pvm --data " + frames + " --video " + dir +
                                     "/v.mp4",
@@ -725,7 +725,7 @@ TEST(CliBadInput, VideosCutShortByAFullDiskAreErrorsAndStillsAreStaged) {
   EXPECT_NE(r.out.find("--out and --video name the same file"), std::string::npos) << r.out;
   // Boxes written where the data's labels go (FOLDER.csv beside a folder, boxes.csv in it) broke that
   // data for data check, bench and --supervised.
-  for (const std::string label : {frames + ".csv", frames + "/boxes.csv"}) {
+  for (const std::string& label : {frames + ".csv", frames + "/boxes.csv"}) {
     r = pvm("track --snapshot " + dir + "/t/final.pvm --data " + frames + " --out " + label);
     EXPECT_EQ(r.code, 2) << r.out;
     EXPECT_NE(r.out.find("is where the labels of"), std::string::npos) << r.out;
