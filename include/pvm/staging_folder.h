@@ -6,6 +6,7 @@
 // run made it and it is empty. A run killed outright (SIGKILL, a crash) leaves only the hidden staging
 // folder, which the next run to the same --out removes. Header-only.
 #pragma once
+#include <cstddef>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -16,6 +17,28 @@
 #include "pvm/out_lock.h"
 
 namespace pvm {
+
+// The longest last name a file system takes (NAME_MAX on Linux).
+inline constexpr size_t kNameMax = 255;
+
+// An output that is written under a longer name beside it first (a staging folder, a temporary file)
+// and put in place at the end: refused before any work when that would fail only then. A dangling
+// symbolic link, and a last name that is too long once `added` characters are added (`how` says what
+// is written beside it: "synth stages the output beside it"). `shown` is the path as given; throws
+// UsageError naming `option`.
+inline void check_output_name(const std::filesystem::path& out, const std::string& option, const std::string& shown,
+                              size_t added, const std::string& how) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_symlink(fs::symlink_status(out, ec)) && !fs::exists(out, ec))
+    throw UsageError(option + " " + shown + ": is a symbolic link to nothing (" + fs::read_symlink(out, ec).string() +
+                     ") — make its target, or choose another " + option);
+  const size_t n = out.filename().string().size();
+  if (n > kNameMax - added)
+    throw UsageError(option + " " + shown + ": its last name has " + std::to_string(n) + " characters, and " + how +
+                     " under a name up to " + std::to_string(added) + " longer; at most " +
+                     std::to_string(kNameMax - added) + " — choose a shorter name");
+}
 
 class StagingFolder {
  public:

@@ -15,6 +15,7 @@
 #include "pvm/sim.h"
 #include "pvm/sim_tools.h"
 #include "pvm/out_lock.h"
+#include "pvm/staging_folder.h"
 #include "pvm/stop_signals.h"
 
 namespace fs = std::filesystem;
@@ -95,13 +96,7 @@ nlohmann::json run_synth(const SynthOptions& o) {
     throw UsageError(fmt::format("--out {}: is the root folder — choose a folder for the sequences", o.out));
   // Refused before any rendering (they failed only when the output was put in place): a dangling
   // symbolic link, and a name too long for the staging folder's (".NAME.pvm-synth-partial.lock").
-  if (fs::is_symlink(fs::symlink_status(out, ec)) && !fs::exists(out, ec))
-    throw UsageError(fmt::format("--out {}: is a symbolic link to nothing ({}) — make its target, or choose another "
-                                 "--out", o.out, fs::read_symlink(out, ec).string()));
-  if (out.filename().string().size() > 255 - 24)
-    throw UsageError(fmt::format("--out {}: its last name has {} characters, and synth stages the output beside it "
-                                 "under a name 24 longer; at most {} — choose a shorter name",
-                                 o.out, out.filename().string().size(), 255 - 24));
+  check_output_name(out, "--out", o.out, 24, "synth stages the output beside it");
   // An empty folder (made for it) is taken, as approach and bench take one.
   if (fs::exists(out, ec) && !is_synth_output(out) && !(fs::is_directory(out, ec) && fs::is_empty(out, ec))) {
     throw UsageError(
