@@ -15,6 +15,7 @@
 #include "pvm/frames.h"
 #include "pvm/network_snapshot.h"
 #include "pvm/serve_panels.h"
+#include "pvm/staging_folder.h"
 
 namespace fs = std::filesystem;
 
@@ -51,6 +52,12 @@ int cmd_render(const RenderOptions& o) {
   }
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
+  // Refused before any rendering (they failed only once the video was to be written or put in place):
+  // a symbolic link to nothing, and a name too long for the temporary names beside it. The stills'
+  // are the longest: STEM_<frame>.partial.PID.N.png, "_" and a frame of up to 7 digits more.
+  check_output_name(out, "--out", o.out, PendingFile::kTempNameAdded + (o.png_every > 0 ? 8 : 0),
+                    o.png_every > 0 ? "render writes the video and its stills beside it first"
+                                    : "render writes the video beside it first");
   // The video and the stills go beside each other; inside a folder of input frames they would be read as
   // frames by the next run, and stills named like the frames replaced them.
   {

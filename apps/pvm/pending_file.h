@@ -24,6 +24,10 @@ namespace pvm {
 
 class PendingFile {
  public:
+  // The most characters a temporary name adds to its target's: ".partial.", a process id (Linux's are
+  // at most 4194304, 7 digits), ".", the counter (7 digits: ten million files in one run).
+  static constexpr size_t kTempNameAdded = 9 + 7 + 1 + 7;
+
   explicit PendingFile(std::string target) : target_(std::move(target)) {
     if (target_.empty()) return;
     // A target that exists and is not a plain file (a device such as /dev/null or /dev/stdout, a FIFO,

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
@@ -416,6 +417,74 @@ TEST(ServeCli, RenderWritesTheMosaicVideoAndStills) {
       << o;
   EXPECT_NE(o.find("zzzz_bad.png"), std::string::npos) << o;
   EXPECT_TRUE(fs::is_empty(dir)) << o;
+}
+
+// A tiny snapshot for the render tests below (a few steps: what it renders does not matter).
+std::string render_snapshot(const std::string& frames, const std::string& dir) {
+  std::string o;
+  EXPECT_EQ(run_command(kPvm + " train --model " + source_path("model_zoo/tiny.json") + " --data " + frames +
+                            " --steps 3 --no-progress --out " + dir + "/t",
+                        o),
+            0)
+      << o;
+  return dir + "/t/final.pvm";
+}
+
+// Frames in a video, or -1 when it does not open.
+int video_frames(const std::string& path) {
+  cv::VideoCapture cap(path);
+  return cap.isOpened() ? static_cast<int>(cap.get(cv::CAP_PROP_FRAME_COUNT)) : -1;
+}
+
+// Names of the folder's entries, sorted.
+std::vector<std::string> entries(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// Names that failed only once the video was to be written (its temporary name beside it is longer) or
+// put in place are refused before any rendering: a name too long, a symbolic link to nothing.
+TEST(ServeCli, RenderRefusesNamesTooLongAndLinksToNothingBeforeRendering) {
+  const std::string frames = make_frames("render_names_frames", 4);
+  const std::string dir = temp_dir("render_names");
+  const std::string snap = render_snapshot(frames, dir);
+  fs::create_symlink(dir + "/nowhere/x.mp4", dir + "/dangling.mp4");
+  fs::create_symlink(dir + "/x.mp4", dir + "/dangling_here.mp4");
+  struct Case {
+    std::string out, extra, says;
+  };
+  for (const Case& c :
+       {Case{dir + "/" + std::string(236, 'n') + ".mp4", "", "its last name has 240 characters"},
+        Case{dir + "/" + std::string(246, 'n') + ".mp4", "", "at most 231 — choose a shorter name"},
+        Case{dir + "/" + std::string(224, 'n') + ".mp4", " --png-every 1", "at most 223 — choose a shorter name"},
+        Case{dir + "/dangling.mp4", "",
+             "--out " + dir + "/dangling.mp4: is a symbolic link to nothing (" + dir +
+                 "/nowhere/x.mp4) — make its target, or choose another --out"},
+        Case{dir + "/dangling_here.mp4", "", "is a symbolic link to nothing"}}) {
+    std::string o;
+    // --settle 100000 on every frame: a refusal that came only after rendering would take seconds.
+    const auto start = std::chrono::steady_clock::now();
+    EXPECT_EQ(run_command(kPvm + " render --snapshot " + snap + " --data " + frames + " --out " + c.out + c.extra +
+                              " --settle 100000",
+                          o),
+              2)
+        << o;
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3)) << o;
+    EXPECT_NE(o.find(c.says), std::string::npos) << o;
+    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << o;
+  }
+  std::vector<std::string> expected = {"dangling.mp4", "dangling_here.mp4", "t"};
+  EXPECT_EQ(entries(dir), expected);
+  // The longest name taken is rendered.
+  std::string o;
+  const std::string longest = dir + "/" + std::string(227, 'n') + ".mp4";
+  ASSERT_EQ(
+      run_command(kPvm + " render --snapshot " + snap + " --data " + frames + " --out " + longest + " --settle 1", o),
+      0)
+      << o;
+  EXPECT_EQ(video_frames(longest), 4);
 }
 
 TEST(ServeCli, TrackWithADashboardServesThePanelsAndRefusesLearningCommands) {
