@@ -84,10 +84,13 @@ int cmd_render(const RenderOptions& o) {
   const int side = topo.input_size, ch = topo.input_channels;
   auto src = open_frame_source(o.data);
   // The output's folder is made once the inputs have opened (a bad snapshot or video left it behind).
+  // A failure to write is a DataError (exit 1; 2 is for bad options), as synth's.
   if (out.has_parent_path()) {
     std::error_code ec;
     fs::create_directories(out.parent_path(), ec);
-    if (ec) throw UsageError("--out " + o.out + ": cannot create its folder: " + ec.message());
+    if (ec || !fs::is_directory(out.parent_path(), ec))
+      throw DataError("cannot write the video " + o.out + ": cannot create its folder " + out.parent_path().string() +
+                      (ec ? ": " + ec.message() : "") + " — choose another --out");
   }
   // The video and the stills whole or not at all (pending_file.h); SIGINT/SIGTERM end the loop at a frame
   // boundary and keep what was rendered.
@@ -121,7 +124,10 @@ int cmd_render(const RenderOptions& o) {
       const int fourcc = out.extension() == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
                                                    : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
       vw.open(video_file.path(), fourcc, o.fps, m.size());
-      if (!vw.isOpened()) throw UsageError("cannot write the video " + o.out + " — check the folder and the extension");
+      if (!vw.isOpened())
+        throw DataError("cannot write the video " + o.out + ": it cannot be created in " +
+                        (out.has_parent_path() ? out.parent_path().string() : std::string("the current folder")) +
+                        " — check that the folder is writable, or choose another --out");
     }
     vw.write(m);
     if (o.png_every > 0 && i % o.png_every == 0) {
@@ -130,7 +136,7 @@ int cmd_render(const RenderOptions& o) {
       if (fs::exists(png, ec) && (fs::equivalent(png, o.data, ec) || fs::equivalent(png, o.snapshot, ec)))
         throw UsageError("the still " + png.string() + " would replace an input — choose another --out name");
       if (!cv::imwrite(still_files.add(png.string()), m))
-        throw UsageError("cannot write " + png.string() + " — check the folder and its free space");
+        throw DataError("cannot write the still " + png.string() + " — check the folder and its free space");
       ++stills;
     }
   }

@@ -85,7 +85,7 @@ class PendingFile {
     if (temp_.empty() || committed_ || direct_) return;
     std::error_code ec;
     std::filesystem::rename(temp_, target_, ec);
-    if (ec) throw UsageError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
+    if (ec) throw DataError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
     committed_ = true;
   }
   // For a video that cv::VideoWriter wrote (and released): the writer reports no errors, so a full disk

@@ -444,6 +444,43 @@ std::vector<std::string> entries(const std::string& dir) {
   return names;
 }
 
+// A video or still that cannot be written is a failure while running (exit 1, 2 is for bad options):
+// one line naming the file and the fix, and nothing written.
+TEST(ServeCli, RenderWriteFailuresExitOneNamingTheFile) {
+  const std::string frames = make_frames("render_unwritable_frames", 4);
+  const std::string dir = temp_dir("render_unwritable");
+  const std::string snap = render_snapshot(frames, dir);
+  std::ofstream(dir + "/file") << "a plain file";
+  fs::create_directories(dir + "/s/m_000000.png");  // a folder where the first still goes
+  struct Case {
+    std::string out, extra, says;
+  };
+  for (const Case& c :
+       {Case{dir + "/file/m.mp4", "",
+             "cannot write the video " + dir + "/file/m.mp4: cannot create its folder " + dir +
+                 "/file: Not a directory — choose another --out"},
+        Case{dir + "/" + std::string(300, 'x') + "/m.mp4", "", "File name too long — choose another --out"},
+        Case{"/proc/pvm_render_test.mp4", "",
+             "cannot write the video /proc/pvm_render_test.mp4: it cannot be created in /proc — check that the folder "
+             "is writable, or choose another --out"},
+        Case{dir + "/s/m.mp4", " --png-every 1",
+             "cannot write the still " + dir + "/s/m_000000.png — check the folder and its free space"}}) {
+    std::string o;
+    EXPECT_EQ(
+        run_command(
+            kPvm + " render --snapshot " + snap + " --data " + frames + " --out " + c.out + c.extra + " --settle 1", o),
+        1)
+        << o;
+    EXPECT_EQ(o.rfind("pvm: cannot write the ", 0), 0u) << o;
+    EXPECT_NE(o.find(c.says), std::string::npos) << o;
+    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << o;
+    std::error_code ec;
+    EXPECT_FALSE(fs::exists(c.out, ec)) << c.out;
+  }
+  EXPECT_EQ(entries(dir + "/s"), std::vector<std::string>{"m_000000.png"});
+  EXPECT_EQ(read_file(dir + "/file"), "a plain file");
+}
+
 // Names that failed only once the video was to be written (its temporary name beside it is longer) or
 // put in place are refused before any rendering: a name too long, a symbolic link to nothing.
 TEST(ServeCli, RenderRefusesNamesTooLongAndLinksToNothingBeforeRendering) {
