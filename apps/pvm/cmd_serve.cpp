@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <set>
 
 #include "commands.h"
 #include "pending_file.h"
@@ -32,6 +33,37 @@ struct RenderOptions {
   double fps = 20.0;
 };
 
+// A still of the video whose stem is `stem`, as render names them: STEM_<frame>.png, the frame in six
+// digits or more ({:06d}).
+fs::path still_path(const fs::path& dir, const std::string& stem, int64_t frame) {
+  return dir / fmt::format("{}_{:06d}.png", stem, frame);
+}
+bool is_still_name(const std::string& name, const std::string& stem) {
+  if (name.size() < stem.size() + 11 || name.compare(0, stem.size(), stem) != 0 || name[stem.size()] != '_' ||
+      name.compare(name.size() - 4, 4, ".png") != 0)
+    return false;
+  const std::string frame = name.substr(stem.size() + 1, name.size() - stem.size() - 5);
+  return frame.find_first_not_of("0123456789") == std::string::npos && (frame.size() == 6 || frame[0] != '0');
+}
+
+// Once a render's video and stills are in place: the stills of earlier renders to the same name (with
+// another --png-every, or more frames) are removed, so that those beside the video are this run's. Only
+// plain files named exactly as render names the stills of `stem`, never an input.
+void remove_earlier_stills(const fs::path& dir, const std::string& stem, const std::set<std::string>& this_run,
+                           const RenderOptions& o) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir.empty() ? fs::path(".") : dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (!is_still_name(name, stem) || this_run.count(name) || !fs::is_regular_file(fs::symlink_status(e.path(), ec)))
+      continue;
+    if (fs::equivalent(e.path(), o.data, ec) || fs::equivalent(e.path(), o.snapshot, ec)) continue;
+    fs::remove(e.path(), ec);
+    if (ec)
+      std::fprintf(stderr, "pvm render: could not remove %s of an earlier render: %s — remove it by hand\n",
+                   e.path().c_str(), ec.message().c_str());
+  }
+}
+
 int cmd_render(const RenderOptions& o) {
   if (o.settle < 0) throw UsageError("--settle must be >= 1 (or leave it out for the spec's settle_steps)");
   // Signals are seen between frames: a frame of billions of steps could not be stopped.
@@ -44,6 +76,7 @@ int cmd_render(const RenderOptions& o) {
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
                      ": give a number of frames >= 1 (0, or leaving it out, means all)");
   const fs::path out(o.out);
+  const std::string stem = out.stem().string();
   {
     std::error_code ec;
     for (const std::string& in : {o.data, o.snapshot})
@@ -96,6 +129,7 @@ int cmd_render(const RenderOptions& o) {
   // boundary and keep what was rendered.
   PendingFile video_file(o.out);
   PendingFiles still_files;
+  std::set<std::string> still_names;
   StopSignals stop;
   cv::VideoWriter vw;
   cv::Mat raw, conv, input;
@@ -131,12 +165,13 @@ int cmd_render(const RenderOptions& o) {
     }
     vw.write(m);
     if (o.png_every > 0 && i % o.png_every == 0) {
-      const fs::path png = out.parent_path() / fmt::format("{}_{:06d}.png", out.stem().string(), i);
+      const fs::path png = still_path(out.parent_path(), stem, i);
       std::error_code ec;
       if (fs::exists(png, ec) && (fs::equivalent(png, o.data, ec) || fs::equivalent(png, o.snapshot, ec)))
         throw UsageError("the still " + png.string() + " would replace an input — choose another --out name");
       if (!cv::imwrite(still_files.add(png.string()), m))
         throw DataError("cannot write the still " + png.string() + " — check the folder and its free space");
+      still_names.insert(png.filename().string());
       ++stills;
     }
   }
@@ -144,6 +179,7 @@ int cmd_render(const RenderOptions& o) {
   vw.release();
   video_file.commit_video(static_cast<long>(i));
   still_files.commit();
+  remove_earlier_stills(out.parent_path(), stem, still_names, o);
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
   if (const int sig = stop.signal()) {
@@ -165,8 +201,9 @@ void add_serve_commands(CLI::App& app, std::vector<Subcommand>& out) {
   sub->add_option("--data", o->data, "video file, image folder or image")->required();
   sub->add_option("--out", o->out, "output video (.mp4, or .avi for MJPG)")->required();
   add_integer_option(sub, "--settle", o->settle, "steps per frame (default: the spec's settle_steps)");
-  add_integer_option(sub, "--png-every", o->png_every,
-                     "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video");
+  add_integer_option(
+      sub, "--png-every", o->png_every,
+      "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video (replacing an earlier render's)");
   add_integer_option(sub, "--max-frames", o->max_frames, "stop after N frames (default: all)");
   add_integer_option(sub, "--threads", o->threads, "worker threads (default 1)");
   sub->add_option("--fps", o->fps, "frame rate of the video (default 20)");
