@@ -2,6 +2,7 @@
 // optional PNG stills — for papers and headless machines.
 #include <fmt/format.h>
 
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
@@ -76,12 +77,19 @@ int cmd_render(const RenderOptions& o) {
     throw UsageError("--max-frames " + std::to_string(o.max_frames) +
                      ": give a number of frames >= 1 (0, or leaving it out, means all)");
   const fs::path out(o.out);
-  const std::string stem = out.stem().string();
+  // Where an interrupted render keeps what it rendered (never at --out: an earlier complete video there
+  // stays), and the stem of its stills.
+  const std::string stem = out.stem().string(), partial_stem = stem + ".partial";
+  const fs::path partial = out.parent_path() / (partial_stem + out.extension().string());
   {
     std::error_code ec;
-    for (const std::string& in : {o.data, o.snapshot})
+    for (const std::string& in : {o.data, o.snapshot}) {
       if (fs::exists(o.out, ec) && fs::exists(in, ec) && fs::equivalent(o.out, in, ec))
         throw UsageError("--out " + o.out + " is one of the inputs — choose another file for the video");
+      if (fs::exists(partial, ec) && fs::exists(in, ec) && fs::equivalent(partial, in, ec))
+        throw UsageError("--out " + o.out + ": an interrupted render keeps its frames in " + partial.string() +
+                         ", which is one of the inputs — choose another file for the video");
+    }
   }
   if (out.extension() != ".mp4" && out.extension() != ".avi")
     throw UsageError("--out " + o.out + ": give a video file name ending in .mp4 (or .avi)");
@@ -91,6 +99,16 @@ int cmd_render(const RenderOptions& o) {
   check_output_name(out, "--out", o.out, PendingFile::kTempNameAdded + (o.png_every > 0 ? 8 : 0),
                     o.png_every > 0 ? "render writes the video and its stills beside it first"
                                     : "render writes the video beside it first");
+  // A symbolic link to a video is written through (the link stays), staged beside the file it names:
+  // written in place, an interrupted or failed render had cut that video short.
+  std::string target = o.out;
+  {
+    std::error_code ec;
+    if (fs::is_symlink(fs::symlink_status(out, ec)) && fs::is_regular_file(fs::status(out, ec))) {
+      const fs::path real = fs::canonical(out, ec);
+      if (!ec) target = real.string();
+    }
+  }
   // The video and the stills go beside each other; inside a folder of input frames they would be read as
   // frames by the next run, and stills named like the frames replaced them.
   {
@@ -126,8 +144,8 @@ int cmd_render(const RenderOptions& o) {
                       (ec ? ": " + ec.message() : "") + " — choose another --out");
   }
   // The video and the stills whole or not at all (pending_file.h); SIGINT/SIGTERM end the loop at a frame
-  // boundary and keep what was rendered.
-  PendingFile video_file(o.out);
+  // boundary, and what was rendered is kept beside --out, as `partial`.
+  PendingFile video_file(target);
   PendingFiles still_files;
   std::set<std::string> still_names;
   StopSignals stop;
@@ -167,25 +185,47 @@ int cmd_render(const RenderOptions& o) {
     if (o.png_every > 0 && i % o.png_every == 0) {
       const fs::path png = still_path(out.parent_path(), stem, i);
       std::error_code ec;
-      if (fs::exists(png, ec) && (fs::equivalent(png, o.data, ec) || fs::equivalent(png, o.snapshot, ec)))
-        throw UsageError("the still " + png.string() + " would replace an input — choose another --out name");
+      for (const fs::path& p : {png, still_path(out.parent_path(), partial_stem, i)})
+        if (fs::exists(p, ec) && (fs::equivalent(p, o.data, ec) || fs::equivalent(p, o.snapshot, ec)))
+          throw UsageError("the still " + p.string() + " would replace an input — choose another --out name");
       if (!cv::imwrite(still_files.add(png.string()), m))
         throw DataError("cannot write the still " + png.string() + " — check the folder and its free space");
       still_names.insert(png.filename().string());
       ++stills;
     }
   }
-  if (i == 0) throw DataError(o.data + ": yielded no frame");
+  const int sig = stop.signal();
+  if (i == 0) {
+    StopSignals::throw_if_received("before the first frame; nothing was written");
+    throw DataError(o.data + ": yielded no frame");
+  }
   vw.release();
+  if (sig != 0) {
+    // Interrupted: the frames rendered so far go beside --out, under the partial names, replacing those
+    // of an earlier interrupted render; --out and the stills of a complete render stay as they were.
+    video_file.commit_video_as(static_cast<long>(i), partial.string());
+    std::set<std::string> partial_names;
+    still_files.commit_as([&](const std::string& t) {
+      const std::string name = partial_stem + fs::path(t).filename().string().substr(stem.size());  // _<frame>.png
+      partial_names.insert(name);
+      return (out.parent_path() / name).string();
+    });
+    remove_earlier_stills(out.parent_path(), partial_stem, partial_names, o);
+    std::error_code ec;
+    std::printf(
+        "pvm render: stopped by %s after %lld frames: %s%s%s\n", sig == SIGTERM ? "SIGTERM" : "SIGINT",
+        static_cast<long long>(i),
+        video_file.direct() ? fmt::format("they were written to {} as they came", o.out).c_str()
+                            : fmt::format("they are in {}", partial.string()).c_str(),
+        stills ? fmt::format(", with {} PNG stills beside it ({}_<frame>.png)", stills, partial_stem).c_str() : "",
+        !video_file.direct() && fs::exists(out, ec) ? fmt::format("; {} is as it was", o.out).c_str() : "");
+    return 128 + sig;
+  }
   video_file.commit_video(static_cast<long>(i));
   still_files.commit();
   remove_earlier_stills(out.parent_path(), stem, still_names, o);
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
-  if (const int sig = stop.signal()) {
-    std::printf("pvm render: stopped by signal %d after %lld frames\n", sig, static_cast<long long>(i));
-    return 128 + sig;
-  }
   return 0;
 }
 

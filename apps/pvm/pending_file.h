@@ -1,8 +1,9 @@
 // Output files written whole or not at all. A PendingFile is written under a temporary name beside its
 // target (".partial.PID.N" before the extension, which stays last so that OpenCV picks the same
 // container; the process id and a counter keep two runs, or two outputs of one run, apart) and renamed
-// over the target by commit(); if the command fails first, the destructor removes it. PendingFiles
-// does the same for a set of files (stills) committed together.
+// over the target by commit() (or over another name by commit_as(): an interrupted `pvm render` keeps
+// what it rendered beside its target); if the command fails first, the destructor removes it.
+// PendingFiles does the same for a set of files (stills) committed together.
 #pragma once
 #include <signal.h>
 #include <unistd.h>
@@ -57,6 +58,7 @@ class PendingFile {
 
   // Where to write ("" when there is no target).
   const std::string& path() const { return temp_; }
+  const std::string& target() const { return target_; }
   // Temporary files of this target left by a run that was killed (its process is gone): removed, so they
   // do not pile up (or, inside a data folder, get read as data).
   static void remove_stale(const std::filesystem::path& t) {
@@ -81,27 +83,34 @@ class PendingFile {
     }
   }
 
-  void commit() {
+  void commit() { commit_as(target_); }
+  // Puts the file in place under `name` instead of its target (beside it: a rename, in one folder).
+  void commit_as(const std::string& name) {
     if (temp_.empty() || committed_ || direct_) return;
     std::error_code ec;
-    std::filesystem::rename(temp_, target_, ec);
-    if (ec) throw DataError("cannot write " + target_ + ": " + ec.message() + " — check the folder");
+    std::filesystem::rename(temp_, name, ec);
+    if (ec) throw DataError("cannot write " + name + ": " + ec.message() + " — check the folder");
     committed_ = true;
   }
+  // Written in place (a device, a FIFO, a symbolic link): there is no temporary file to commit.
+  bool direct() const { return direct_; }
   // For a video that cv::VideoWriter wrote (and released): the writer reports no errors, so a full disk
   // or a file-size limit left a truncated file that no player opens. The file is read back: one that
   // does not open, says it holds fewer frames than were written, or whose last frame cannot be decoded
   // (an AVI's header is rewritten in place even when its frames were cut off) is an error.
-  void check_video(long frames_written) const {
+  // `name`: what the video is to be put in place as (the target, unless commit_as).
+  void check_video(long frames_written, const std::string& name = {}) const {
     if (temp_.empty() || direct_ || frames_written <= 0) return;
     if (!video_reads_back(temp_, frames_written))
-      throw DataError("cannot write the video " + target_ + ": the file written cannot be read back whole (is the "
-                      "disk full, or a file-size limit set?) — free some space or choose another path");
+      throw DataError("cannot write the video " + (name.empty() ? target_ : name) +
+                      ": the file written cannot be read back whole (is the disk full, or a file-size limit set?) — "
+                      "free some space or choose another path");
   }
-  void commit_video(long frames_written) {
+  void commit_video(long frames_written) { commit_video_as(frames_written, target_); }
+  void commit_video_as(long frames_written, const std::string& name) {
     if (committed_) return;
-    check_video(frames_written);
-    commit();
+    check_video(frames_written, name);
+    commit_as(name);
   }
 
  private:
@@ -119,6 +128,11 @@ class PendingFiles {
   }
   void commit() {
     for (auto& f : files_) f->commit();
+  }
+  // Each file under `name(target)` instead of its target.
+  template <class Name>
+  void commit_as(Name&& name) {
+    for (auto& f : files_) f->commit_as(name(f->target()));
   }
 
  private:

@@ -444,6 +444,65 @@ std::vector<std::string> entries(const std::string& dir) {
   return names;
 }
 
+// SIGINT or SIGTERM during a render: the earlier complete video at --out and its stills stay as they
+// were (the partial video replaced them); the frames rendered are kept beside it as NAME.partial.mp4,
+// with their stills as NAME.partial_<frame>.png, replacing an earlier partial file; exit 130 / 143.
+TEST(ServeCli, RenderStoppedBySignalKeepsItsFramesBesideAnEarlierVideo) {
+  const std::string frames = make_frames("render_signal_frames", 30);
+  const std::string dir = temp_dir("render_signal");
+  const std::string snap = render_snapshot(frames, dir);
+  std::string o;
+  ASSERT_EQ(run_command(kPvm + " render --snapshot " + snap + " --data " + frames + " --out " + dir +
+                            "/m.mp4 --png-every 10 --settle 1",
+                        o),
+            0)
+      << o;
+  const std::string video = read_file(dir + "/m.mp4"), still = read_file(dir + "/m_000000.png");
+  ASSERT_EQ(video_frames(dir + "/m.mp4"), 30);
+  fs::create_symlink("m.mp4", dir + "/link.mp4");
+  std::ofstream(dir + "/link.partial.mp4") << "an older partial file";
+  std::ofstream(dir + "/link.partial_000029.png") << "a still of an older partial file";
+  // 100000 settle steps a frame: seconds for the 30 frames; the signal comes once the first frame is
+  // being written (the video's temporary file exists).
+  for (const auto& [name, sig] : {std::pair<std::string, int>{"m", SIGINT}, {"link", SIGTERM}}) {
+    const std::string log = dir + "/" + name + "_log.txt";
+    const int pid = pvm::test::spawn_until({kPvm, "render", "--snapshot", snap, "--data", frames, "--out",
+                                            dir + "/" + name + ".mp4", "--png-every", "1", "--settle", "100000"},
+                                           snap, log);
+    ASSERT_GT(pid, 0);
+    // (The link's video is staged beside the file it names: m.partial.PID.N.mp4.)
+    const std::string temp = ".partial." + std::to_string(pid) + ".";
+    auto writing = [&] {
+      for (const auto& e : fs::directory_iterator(dir))
+        if (e.path().filename().string().find(temp) != std::string::npos) return true;
+      return false;
+    };
+    for (int i = 0; i < 1200 && !writing(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    EXPECT_EQ(pvm::test::signal_and_wait(pid, sig), 128 + sig) << read_file(log);
+    const std::string said = read_file(log);
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(said, m,
+                                  std::regex("stopped by SIG(INT|TERM) after (\\d+) frames: they are in " + dir + "/" +
+                                             name + "\\.partial\\.mp4, with \\d+ PNG stills")))
+        << said;
+    const int rendered = std::stoi(m[2]);
+    EXPECT_GE(rendered, 1);
+    EXPECT_LT(rendered, 30);
+    EXPECT_NE(said.find(dir + "/" + name + ".mp4 is as it was"), std::string::npos) << said;
+    EXPECT_EQ(video_frames(dir + "/" + name + ".partial.mp4"), rendered) << said;
+    EXPECT_FALSE(cv::imread(dir + "/" + name + ".partial_000000.png").empty());
+    EXPECT_FALSE(writing());
+  }
+  // Both runs left m.mp4 (once through the link, which stays a link) and its stills as they were.
+  EXPECT_EQ(read_file(dir + "/m.mp4"), video);
+  EXPECT_TRUE(fs::is_symlink(dir + "/link.mp4"));
+  EXPECT_EQ(read_file(dir + "/m_000000.png"), still);
+  for (const char* png : {"/m_000010.png", "/m_000020.png"}) EXPECT_TRUE(fs::exists(dir + png)) << png;
+  EXPECT_FALSE(fs::exists(dir + "/m_000001.png"));
+  EXPECT_FALSE(fs::exists(dir + "/link.partial_000029.png"));
+}
+
 // A complete render removes the stills of earlier renders to the same --out (another --png-every, or
 // none), and nothing else: files named otherwise, an interrupted run's stills, and an input stay.
 TEST(ServeCli, RenderRemovesTheStillsOfEarlierRendersToItsName) {
