@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <cmath>
 #include <csignal>
 #include <cstdint>
@@ -334,13 +335,14 @@ void write_stage_record(const fs::path& rec, const nlohmann::json& record) {
   {
     std::ofstream out(tmp);
     out << record.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    out.close();  // a short record is written only here: its errors too
     if (!out) {
       fs::remove(tmp, ec);
-      throw UsageError("cannot write " + rec.string() + " — check the folder and the free space");
+      throw Error("cannot write " + rec.string() + " — check the folder and the free space");
     }
   }
   fs::rename(tmp, rec, ec);
-  if (ec) throw UsageError("cannot write " + rec.string() + ": " + ec.message() + " — check the folder");
+  if (ec) throw Error("cannot write " + rec.string() + ": " + ec.message() + " — check the folder");
 }
 
 int64_t snapshot_step(const std::string& path) {
@@ -391,20 +393,25 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
         from = e.path();
     }
   }
+  std::function<void()> rewrite_record = [] {};  // after the checks below, when the stage is reused or continued
   if (fs::exists(from, ec)) {
     if (fs::exists(rec, ec)) {
       nlohmann::json old = read_json_or_null(rec);
-      // Records written before the resumed snapshot's hash was kept match on the rest.
-      if (old.is_object() && record.contains("resume_state_hash") && !old.contains("resume_state_hash"))
-        old["resume_state_hash"] = record["resume_state_hash"];
+      // Records written before the resumed snapshot's hash was kept match on the rest (that hash cannot
+      // be checked for them, so it is not written into them either).
+      const bool no_hash =
+          old.is_object() && record.contains("resume_state_hash") && !old.contains("resume_state_hash");
+      if (no_hash) old["resume_state_hash"] = record["resume_state_hash"];
       // Records of a stage that continues a snapshot written before they named its seed and model said
-      // seed 1 and model null, whatever the snapshot had: the snapshot (by state hash) fixes both, so
-      // they match on the rest, and are rewritten with the snapshot's.
+      // seed 1 and model null, whatever the snapshot had. The stage's own snapshot has the seed and model
+      // it ran with: those are compared (a pretraining redone with another seed is another stage), and the
+      // record is rewritten with them once the stage is reused or continued.
       const bool placeholders = old.is_object() && !t.resume_path.empty() && old.contains("model") &&
                                 old["model"].is_null() && old.contains("seed") && old["seed"] == 1;
       if (placeholders) {
-        old["seed"] = record["seed"];
-        old["model"] = record["model"];
+        const LoadedNetwork own = load_network(from.string(), 1, NetworkOptions{.inference_only = true});
+        old["seed"] = own.net->seed();
+        old["model"] = own.meta.value("spec", nlohmann::json());
       }
       if (old != record) {
         const std::string k = first_difference(old, record);
@@ -413,13 +420,16 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
                                      "or give the experiment another \"out\"",
                                      what, dir.string(), key, dir.string()));
       }
-      if (placeholders) {
-        write_stage_record(rec, record);
-        std::printf(
-            "   (%s: %s, written by an earlier pvm, said seed 1 and model null; it now names the seed "
-            "(%s) and model of %s, which the stage continues)\n",
-            what.c_str(), rec.c_str(), record["seed"].dump().c_str(), t.resume_path.c_str());
-      }
+      if (placeholders)
+        rewrite_record = [&, no_hash] {
+          nlohmann::json w = record;
+          if (no_hash) w.erase("resume_state_hash");
+          write_stage_record(rec, w);
+          std::printf(
+              "   (%s: %s, written by an earlier pvm, said seed 1 and model null; it now names the seed "
+              "(%s) and model of %s, which the stage continues)\n",
+              what.c_str(), rec.c_str(), record["seed"].dump().c_str(), t.resume_path.c_str());
+        };
     }
     const int64_t done = snapshot_step(from.string());
     if (const std::string change = stage_data_change(from.string(), t.data); !change.empty())
@@ -441,12 +451,14 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
                                        "again",
                                        what, dir.string(), snap.filename().string(), dir.string()));
       }
+      rewrite_record();
       std::printf("   (reusing %s: %s is at step %lld)\n", what.c_str(), fin.c_str(), static_cast<long long>(done));
       return 0;
     }
     if (done > target)
       throw UsageError(fmt::format("{} in {} is at step {}, past this experiment's {} — delete {} to run it again",
                                    what, dir.string(), done, target, dir.string()));
+    rewrite_record();
     std::printf("   (continuing %s from step %lld of %lld: %s was written when it stopped)\n", what.c_str(),
                 static_cast<long long>(done), static_cast<long long>(target), from.c_str());
     TrainOptions r = t;

@@ -567,7 +567,11 @@ TEST(TrackingCli, PrimingStageRecordsTheSeedAndModelOfItsSnapshot) {
       << r.out;
   EXPECT_NE(r.out.find("reusing priming"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("reusing benchmark"), std::string::npos) << r.out;
-  EXPECT_EQ(nlohmann::json::parse(std::ifstream(stage + "/stage.json")), record);
+  // Rewritten with the seed and model its own snapshot has; the resumed snapshot's hash, which such a
+  // record cannot vouch for, is not added.
+  nlohmann::json rewritten = record;
+  rewritten.erase("resume_state_hash");
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(stage + "/stage.json")), rewritten);
   EXPECT_EQ(state_hash_of(stage + "/final.pvm"), primed_hash);
   r = pvm_cmd(cmd);  // now as this pvm writes it: nothing to say
   ASSERT_EQ(r.code, 0) << r.out;
@@ -586,6 +590,34 @@ TEST(TrackingCli, PrimingStageRecordsTheSeedAndModelOfItsSnapshot) {
   r = pvm_cmd(cmd);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("was run with another configuration ('model' differs)"), std::string::npos) << r.out;
+  // Such a record of a stage primed from a pretraining since redone with another seed: the stage's own
+  // snapshot (seed 7) is not what the new pretraining (seed 9) would give, so it is not reused.
+  std::ofstream(stage + "/stage.json", std::ios::trunc) << old.dump(2);
+  fs::remove_all(dir + "/e2/pretrain");
+  nlohmann::json c9 = c;
+  c9["seed"] = 9;
+  std::ofstream(dir + "/exp2.json", std::ios::trunc) << c9.dump();
+  r = pvm_cmd(cmd);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find(stage + " was run with another configuration ('seed' differs)"), std::string::npos) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(stage + "/stage.json")), old);  // not rewritten
+  EXPECT_EQ(state_hash_of(stage + "/final.pvm"), primed_hash);
+}
+
+// A stage record that cannot be written stops the experiment before the stage runs, with exit 1 (a
+// failure while running, not a bad option) and the file named.
+TEST(TrackingCli, ExperimentStageRecordThatCannotBeWrittenExitsOne) {
+  const std::string seq = make_labeled("exp_rec_seq", 10, 0);
+  const std::string dir = temp_dir("exp_rec");
+  const nlohmann::json c = {{"model", source_path("model_zoo/tiny.json")}, {"snapshots", {5}},
+                            {"train", {seq}}, {"test", {seq}}, {"trackers", "null"}, {"threads", 1}};
+  std::ofstream(dir + "/c.json") << c.dump();
+  fs::create_directories(dir + "/e1/train/stage.json.partial");  // in the way of the record's temporary file
+  const Result r = pvm_cmd("experiment exp1 --config " + dir + "/c.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("cannot write " + dir + "/e1/train/stage.json"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/e1/train/final.pvm"));
+  EXPECT_FALSE(fs::exists(dir + "/e1/train/stage.json"));
 }
 
 // An experiment stopped by SIGINT exits 130 like `pvm train`, with its training stage's final.pvm part
