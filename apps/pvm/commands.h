@@ -58,9 +58,20 @@ CLI::Validator whole_number_check(T lo = std::numeric_limits<T>::min(), T hi = s
         if (v.empty()) return std::string();  // main() names an empty value as such
         T x{};
         bool out_of_range = false;
+        // The range is named where it is the option's own (a seed's, a port's, or bounds given here); an
+        // option that only has its type's (the command checks its own limits after parsing) is told
+        // too large or too small: "from -2147483648" suggested that --threads took negative numbers.
+        const bool own_range = lo != std::numeric_limits<T>::min() || hi != std::numeric_limits<T>::max() ||
+                               !std::is_signed_v<T>;
         const std::string range = std::to_string(lo) + " to " + std::to_string(hi);
         if (!parse_whole_number(v, x, out_of_range) && !out_of_range)
-          return "'" + v + "' is not a whole number — give one from " + range + " in decimal digits";
+          return "'" + v + "' is not a whole number — give one" + (own_range ? " from " + range : std::string()) +
+                 " in decimal digits";
+        if (!own_range && (out_of_range || x < lo || x > hi)) {
+          const bool below = v.find('-') != std::string::npos;
+          return v + (below ? " is too small" : " is too large") + " — give a whole number in decimal digits that " +
+                 (below ? "is at least " + std::to_string(lo) : "is at most " + std::to_string(hi));
+        }
         if (out_of_range || x < lo || x > hi) return v + " is out of range — give a whole number from " + range;
         v = std::to_string(x);
         return std::string();

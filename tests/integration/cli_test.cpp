@@ -298,8 +298,8 @@ TEST(CliBadInput, ParseErrorsExitTwo) {
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
   }
   Result conv = pvm("synth --scenes abc");
-  EXPECT_NE(conv.out.find("pvm: --scenes: 'abc' is not a whole number — give one from -2147483648 to 2147483647 in "
-                          "decimal digits — pvm synth --help lists the options"),
+  EXPECT_NE(conv.out.find("pvm: --scenes: 'abc' is not a whole number — give one in decimal digits — pvm synth --help "
+                          "lists the options"),
             std::string::npos)
       << conv.out;
   EXPECT_EQ(pvm("--help").code, 0);
@@ -381,40 +381,43 @@ TEST(CliBadInput, IntegerOptionsOutsideTheirRangeAreOneLineErrors) {
   const std::string dir = temp_dir("int_range");
   const std::string tiny = source_path("model_zoo/tiny.json");
   const std::string big = "99999999999999999999";
-  const std::string int64_range = "from -9223372036854775808 to 9223372036854775807";
-  const std::string int_range = "from -2147483648 to 2147483647";
+  // An option with only its type's range is told too large or too small (its command checks its own
+  // limits after parsing); a seed or a port is given its range.
+  const std::string int64_max = "is too large — give a whole number in decimal digits that is at most 9223372036854775807";
+  const std::string int_max = "is too large — give a whole number in decimal digits that is at most 2147483647";
   struct Case {
     std::string args, needle;
   };
   const Case cases[] = {
       {"train --model " + tiny + " --data x --steps " + big,
-       "--steps: " + big + " is out of range — give a whole number " + int64_range},
+       "--steps: " + big + " " + int64_max},
       {"train --model " + tiny + " --data x --steps 1 --snapshot-every " + big,
-       "--snapshot-every: " + big + " is out of range"},
+       "--snapshot-every: " + big + " is too large"},
       {"train --model " + tiny + " --data x --steps 1 --log-every -" + big,
-       "--log-every: -" + big + " is out of range"},
+       "--log-every: -" + big +
+           " is too small — give a whole number in decimal digits that is at least -9223372036854775808"},
       {"train --model " + tiny + " --data x --steps 1 --threads 2147483648",
-       "--threads: 2147483648 is out of range — give a whole number " + int_range},
+       "--threads: 2147483648 " + int_max},
       {"train --model " + tiny + " --data x --steps 1 --seed -1",
        "--seed: -1 is out of range — give a whole number from 0 to 18446744073709551615"},
       {"train --model " + tiny + " --data x --steps 1 --seed 18446744073709551616",
        "--seed: 18446744073709551616 is out of range"},
       {"train --model " + tiny + " --data x --steps 0x10",
-       "--steps: '0x10' is not a whole number — give one " + int64_range + " in decimal digits"},
+       "--steps: '0x10' is not a whole number — give one in decimal digits —"},
       {"train --model " + tiny + " --data x --steps 1e3", "--steps: '1e3' is not a whole number"},
       {"train --model " + tiny + " --data x --steps 1 --console 99999999999999999999",
        "--console: " + big + " is not a port"},
       {"render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --max-frames " + big,
-       "--max-frames: " + big + " is out of range — give a whole number " + int64_range},
+       "--max-frames: " + big + " " + int64_max},
       {"render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --png-every " + big,
-       "--png-every: " + big + " is out of range — give a whole number " + int_range},
-      {"track --snapshot s.pvm --data x --max-frames " + big, "--max-frames: " + big + " is out of range"},
+       "--png-every: " + big + " " + int_max},
+      {"track --snapshot s.pvm --data x --max-frames " + big, "--max-frames: " + big + " is too large"},
       {"synth --scenes 1 --frames " + big + " --out " + dir + "/s",
-       "--frames: " + big + " is out of range — give a whole number " + int_range},
-      {"synth --scenes 3000000000 --frames 10 --out " + dir + "/s", "--scenes: 3000000000 is out of range"},
-      {"bench --trackers null --data x --out " + dir + "/b --jobs " + big, "--jobs: " + big + " is out of range"},
+       "--frames: " + big + " " + int_max},
+      {"synth --scenes 3000000000 --frames 10 --out " + dir + "/s", "--scenes: 3000000000 is too large"},
+      {"bench --trackers null --data x --out " + dir + "/b --jobs " + big, "--jobs: " + big + " is too large"},
       {"approach --tracker gt --out " + dir + "/a --trials 1e3", "--trials: '1e3' is not a whole number"},
-      {"bench-speed --model tiny --threads 1,99999999999", "--threads: 99999999999 is out of range"},
+      {"bench-speed --model tiny --threads 1,99999999999", "--threads: 99999999999 is too large"},
   };
   for (const auto& c : cases) {
     Result r = pvm(c.args);
