@@ -47,9 +47,11 @@ bool is_still_name(const std::string& name, const std::string& stem) {
   return frame.find_first_not_of("0123456789") == std::string::npos && (frame.size() == 6 || frame[0] != '0');
 }
 
-// Once a render's video and stills are in place: the stills of earlier renders to the same name (with
-// another --png-every, or more frames) are removed, so that those beside the video are this run's. Only
-// plain files named exactly as render names the stills of `stem`, never an input.
+// Once an interrupted render's video and stills are in place under their `.partial` names: the `.partial`
+// stills of an earlier interrupted render to the same name are removed, so that those beside the partial
+// video are this run's. Only plain files named exactly as render names the stills of `stem`, never an
+// input. (A complete render removes nothing: files named like its stills may be the user's, e.g. frames
+// extracted as clip_%06d.png.)
 void remove_earlier_stills(const fs::path& dir, const std::string& stem, const std::set<std::string>& this_run,
                            const RenderOptions& o) {
   std::error_code ec;
@@ -147,7 +149,6 @@ int cmd_render(const RenderOptions& o) {
   // boundary, and what was rendered is kept beside --out, as `partial`.
   PendingFile video_file(target);
   PendingFiles still_files;
-  std::set<std::string> still_names;
   StopSignals stop;
   cv::VideoWriter vw;
   cv::Mat raw, conv, input;
@@ -190,7 +191,6 @@ int cmd_render(const RenderOptions& o) {
           throw UsageError("the still " + p.string() + " would replace an input — choose another --out name");
       if (!cv::imwrite(still_files.add(png.string()), m))
         throw DataError("cannot write the still " + png.string() + " — check the folder and its free space");
-      still_names.insert(png.filename().string());
       ++stills;
     }
   }
@@ -223,7 +223,6 @@ int cmd_render(const RenderOptions& o) {
   }
   video_file.commit_video(static_cast<long>(i));
   still_files.commit();
-  remove_earlier_stills(out.parent_path(), stem, still_names, o);
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
   return 0;
@@ -243,7 +242,7 @@ void add_serve_commands(CLI::App& app, std::vector<Subcommand>& out) {
   add_integer_option(sub, "--settle", o->settle, "steps per frame (default: the spec's settle_steps)");
   add_integer_option(
       sub, "--png-every", o->png_every,
-      "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video (replacing an earlier render's)");
+      "also write every K-th mosaic as OUT_STEM_<frame>.png beside the video");
   add_integer_option(sub, "--max-frames", o->max_frames, "stop after N frames (default: all)");
   add_integer_option(sub, "--threads", o->threads, "worker threads (default 1)");
   sub->add_option("--fps", o->fps, "frame rate of the video (default 20)");

@@ -503,41 +503,23 @@ TEST(ServeCli, RenderStoppedBySignalKeepsItsFramesBesideAnEarlierVideo) {
   EXPECT_FALSE(fs::exists(dir + "/link.partial_000029.png"));
 }
 
-// A complete render removes the stills of earlier renders to the same --out (another --png-every, or
-// none), and nothing else: files named otherwise, an interrupted run's stills, and an input stay.
-TEST(ServeCli, RenderRemovesTheStillsOfEarlierRendersToItsName) {
+// A complete render removes nothing beside its video: files named like its stills may be the user's
+// (frames extracted as clip_%06d.png before `render --out clip.mp4`; a review found them deleted when a
+// render removed "the stills of earlier renders"), so an earlier render's stills stay too.
+TEST(ServeCli, RenderLeavesFilesNamedLikeItsStillsAlone) {
   const std::string frames = make_frames("render_stale_frames", 6);
   const std::string dir = temp_dir("render_stale");
   const std::string snap = render_snapshot(frames, dir);
   const std::string render =
       kPvm + " render --snapshot " + snap + " --data " + frames + " --out " + dir + "/m.mp4 --settle 1";
-  const std::vector<std::string> others = {"m_12.png",     "m_000002.png.bak", "m_0000002.png",        "mm_000002.png",
-                                           "m_00000a.png", "M_000002.PNG",     "m.partial_000002.png", "m_000002.jpg",
-                                           "notes.txt"};
-  for (const std::string& f : others) std::ofstream(dir + "/" + f) << "mine";
-  fs::create_directories(dir + "/m_000008.png");
+  const std::vector<std::string> mine = {"m_000001.png", "m_000003.png", "m_000123.png", "m.partial_000002.png"};
+  for (const std::string& f : mine) std::ofstream(dir + "/" + f) << "mine";
   std::string o;
   ASSERT_EQ(run_command(render + " --png-every 2", o), 0) << o;
   for (const char* png : {"/m_000000.png", "/m_000002.png", "/m_000004.png"}) EXPECT_TRUE(fs::exists(dir + png)) << png;
-  ASSERT_EQ(run_command(render + " --png-every 3", o), 0) << o;
-  EXPECT_TRUE(fs::exists(dir + "/m_000000.png"));
-  EXPECT_TRUE(fs::exists(dir + "/m_000003.png"));
-  EXPECT_FALSE(fs::exists(dir + "/m_000002.png")) << "a still of the earlier render is left beside the new video";
-  EXPECT_FALSE(fs::exists(dir + "/m_000004.png"));
   ASSERT_EQ(run_command(render, o), 0) << o;
-  std::vector<std::string> expected = others;
-  for (const char* f : {"m.mp4", "m_000008.png", "t"}) expected.push_back(f);
-  std::sort(expected.begin(), expected.end());
-  EXPECT_EQ(entries(dir), expected);
-  for (const std::string& f : others) EXPECT_EQ(read_file(dir + "/" + f), "mine") << f;
-  // A single image named like a still is an input, not a still of an earlier render.
-  fs::copy_file(frames + "/f0000.png", dir + "/m_000001.png");
-  ASSERT_EQ(run_command(kPvm + " render --snapshot " + snap + " --data " + dir + "/m_000001.png --out " + dir +
-                            "/m.mp4 --settle 1",
-                        o),
-            0)
-      << o;
-  EXPECT_TRUE(fs::exists(dir + "/m_000001.png"));
+  for (const char* png : {"/m_000000.png", "/m_000002.png", "/m_000004.png"}) EXPECT_TRUE(fs::exists(dir + png)) << png;
+  for (const std::string& f : mine) EXPECT_EQ(read_file(dir + "/" + f), "mine") << f;
 }
 
 // A video or still that cannot be written is a failure while running (exit 1, 2 is for bad options):
