@@ -225,6 +225,12 @@ int cmd_render(const RenderOptions& o) {
   still_files.commit();
   std::printf("pvm render: %lld frames (%d settle steps each) -> %s%s\n", static_cast<long long>(i), settle,
               o.out.c_str(), stills ? fmt::format(", {} PNG stills beside it", stills).c_str() : "");
+  // A signal while the complete render was put in place: it is in place, and the stop is reported as one.
+  if (const int late = stop.signal()) {
+    std::printf("pvm render: %s arrived as the complete render was put in place; %s is complete\n",
+                late == SIGTERM ? "SIGTERM" : "SIGINT", o.out.c_str());
+    return 128 + late;
+  }
   return 0;
 }
 
