@@ -3,10 +3,12 @@
 #include "pvm/network.h"
 
 #include <fmt/format.h>
+#include <sched.h>
 #include <unistd.h>
 #include <xxhash.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -23,15 +25,24 @@ namespace pvm {
 // ---------------------------------------------------------------------------------------------
 // Thread pool: a fixed set of workers, each owning a contiguous, cost-balanced range of units.
 // run() executes fn(worker) on every worker (the caller is worker 0) and returns after all finish.
+//
+// Hand-offs spin before they sleep: a worker waits for the next step by polling the generation for
+// up to kSpinMicroseconds, and the caller waits for the last worker the same way, before either
+// blocks on its condition variable. A blocked hand-off (futex wake plus the scheduler) took about
+// 38 us per step on the 2-vCPU development VM against 5 us spinning (a 500 us task handed back and
+// forth), and a step of paper_green_ball at 2 threads is about 1 ms (docs/performance.md). Spinning
+// only while every worker has a CPU of its own: with more workers than CPUs a spinning thread would
+// take the CPU of one that has work. Which worker computes which unit is unchanged, so results are too.
 struct Network::Pool {
-  explicit Pool(int n) : n_(n) {
+  static constexpr int kSpinMicroseconds = 200;
+  explicit Pool(int n) : n_(n), spin_(n <= available_cpus()) {
     for (int w = 1; w < n_; ++w) threads_.emplace_back([this, w] { loop(w); });
   }
   ~Pool() {
     {
       std::lock_guard<std::mutex> lk(mu_);
       quit_ = true;
-      ++generation_;
+      generation_.fetch_add(1, std::memory_order_release);
     }
     cv_.notify_all();
     for (auto& t : threads_) t.join();
@@ -47,18 +58,21 @@ struct Network::Pool {
       std::lock_guard<std::mutex> lk(mu_);
       fn_ = fn;
       ctx_ = ctx;
-      pending_ = n_ - 1;
-      ++generation_;
+      pending_.store(n_ - 1, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_release);
     }
-    cv_.notify_all();
+    cv_.notify_all();  // no system call while no worker sleeps
     std::exception_ptr mine;
     try {
       fn(ctx, 0);
     } catch (...) {
       mine = std::current_exception();
     }
-    std::unique_lock<std::mutex> lk(mu_);
-    done_cv_.wait(lk, [this] { return pending_ == 0; });
+    if (!spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+      std::unique_lock<std::mutex> lk(mu_);
+      done_cv_.wait(lk, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+    }
+    std::lock_guard<std::mutex> lk(mu_);
     fn_ = nullptr;
     if (mine) std::rethrow_exception(mine);
     if (error_) {
@@ -70,15 +84,35 @@ struct Network::Pool {
   int size() const { return n_; }
 
  private:
+  static int available_cpus() {
+    cpu_set_t set;
+    if (sched_getaffinity(0, sizeof set, &set) == 0) return CPU_COUNT(&set);
+    const unsigned hc = std::thread::hardware_concurrency();
+    return hc == 0 ? 1 : static_cast<int>(hc);
+  }
+  // Polls done() for up to kSpinMicroseconds (when spinning is on); true once it holds.
+  template <class Done>
+  bool spin_until(Done done) const {
+    if (!spin_) return done();
+    const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(kSpinMicroseconds);
+    for (;;) {
+      for (int i = 0; i < 64; ++i) {
+        if (done()) return true;
+        __builtin_ia32_pause();
+      }
+      if (std::chrono::steady_clock::now() >= until) return done();
+    }
+  }
   void loop(int w) {
     uint64_t seen = 0;
     for (;;) {
       Task fn;
       void* ctx;
+      spin_until([&] { return generation_.load(std::memory_order_acquire) != seen; });
       {
         std::unique_lock<std::mutex> lk(mu_);
-        cv_.wait(lk, [&] { return generation_ != seen; });
-        seen = generation_;
+        cv_.wait(lk, [&] { return generation_.load(std::memory_order_relaxed) != seen; });
+        seen = generation_.load(std::memory_order_relaxed);
         if (quit_) return;
         fn = fn_;
         ctx = ctx_;
@@ -89,20 +123,23 @@ struct Network::Pool {
         std::lock_guard<std::mutex> lk(mu_);
         if (!error_) error_ = std::current_exception();
       }
-      {
-        std::lock_guard<std::mutex> lk(mu_);
-        if (--pending_ == 0) done_cv_.notify_one();
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        // The caller checks pending_ under the mutex before it sleeps: taking the mutex here means it
+        // is either not yet checking or already waiting, so the notification is not lost.
+        { std::lock_guard<std::mutex> lk(mu_); }
+        done_cv_.notify_one();
       }
     }
   }
   int n_;
+  bool spin_;
   std::vector<std::thread> threads_;
   std::mutex mu_;
   std::condition_variable cv_, done_cv_;
   Task fn_ = nullptr;
   void* ctx_ = nullptr;
-  uint64_t generation_ = 0;
-  int pending_ = 0;
+  std::atomic<uint64_t> generation_{0};
+  std::atomic<int> pending_{0};
   bool quit_ = false;
   std::exception_ptr error_;
 };
