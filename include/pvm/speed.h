@@ -32,10 +32,14 @@ double min_bytes_per_step(const Topology& t, bool learning);
 class StreamSampler {
  public:
   StreamSampler(StreamKind kind, int threads, size_t mib = 128);
-  // GB/s of passes over the arrays for at least `seconds` (at least one pass), the median pass: the
-  // threads stream their shares of a pass in lockstep, as the workers of a step do, so a pass takes as
-  // long as its slowest share.
+  // GB/s of passes over the arrays for at least `seconds` (at least one pass): the bytes of every pass
+  // over the time from the first pass's start to the last one's end. The threads stream their shares
+  // of a pass in lockstep, as the workers of a step do, so a pass takes as long as its slowest share.
   double sample(double seconds);
+  // The last sample's passes and seconds (its GB/s = passes * bytes_per_pass() / seconds / 1e9).
+  int64_t last_passes() const { return last_passes_; }
+  double last_seconds() const { return last_seconds_; }
+  double bytes_per_pass() const;
   StreamKind kind() const { return kind_; }
   int threads() const { return threads_; }
 
@@ -45,6 +49,8 @@ class StreamSampler {
   size_t n_;
   std::vector<float> a_, b_, c_;
   float sink_ = 0;
+  int64_t last_passes_ = 0;
+  double last_seconds_ = 0;
 };
 
 struct StepSpeed {

@@ -86,9 +86,13 @@ StreamSampler::StreamSampler(StreamKind kind, int threads, size_t mib)
       b_(kind == StreamKind::kRead ? 0 : n_, 2.0f),
       c_(kind == StreamKind::kTriad ? n_ : 0, 0.5f) {}
 
-double StreamSampler::sample(double seconds) {
+double StreamSampler::bytes_per_pass() const {
   const double per_element = kind_ == StreamKind::kRead ? 4.0 : kind_ == StreamKind::kTriad ? 12.0 : 16.0;
-  const double bytes = static_cast<double>(n_) * per_element;
+  return static_cast<double>(n_) * per_element;
+}
+
+double StreamSampler::sample(double seconds) {
+  const double bytes = bytes_per_pass();
   std::vector<float> sink(threads_, 0.0f);
   // Passes in lockstep, as a step's workers run: every thread streams its share, and a pass ends when the
   // last one is done (a barrier before and after each pass; the caller's thread is thread 0).
@@ -107,22 +111,31 @@ double StreamSampler::sample(double seconds) {
         sync.arrive_and_wait();
       }
     });
-  std::vector<double> rates;
-  const auto start = Clock::now();
-  do {
-    sync.arrive_and_wait();
-    const auto t0 = Clock::now();
+  // Bytes over the whole sample's time, barriers included, as a step's rate is its steps over the whole
+  // run's time, hand-offs included: until 18 December this was the median pass, which dropped the passes
+  // a busy host slowed while every slowed step still counted (at 2 threads the median ran 2-9 % above
+  // the whole sample's rate, at 1 thread 0-2 %; docs/performance.md).
+  sync.arrive_and_wait();  // every thread ready
+  const auto t0 = Clock::now();
+  int64_t passes = 0;
+  double elapsed = 0;
+  for (;;) {
     share(0);
-    sync.arrive_and_wait();
-    rates.push_back(bytes / std::chrono::duration<double>(Clock::now() - t0).count() * 1e-9);
-  } while (std::chrono::duration<double>(Clock::now() - start).count() < seconds);
+    sync.arrive_and_wait();  // the pass is done when its slowest share is
+    ++passes;
+    elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (elapsed >= seconds) break;
+    sync.arrive_and_wait();  // the next pass starts
+  }
+  last_passes_ = passes;
+  last_seconds_ = elapsed;
   stop = true;
   sync.arrive_and_wait();
   for (auto& t : ts) t.join();
   for (float v : sink) sink_ += v;
   volatile float keep = sink_;  // the passes' results are used
   (void)keep;
-  return median(rates);
+  return bytes * static_cast<double>(passes) / elapsed * 1e-9;
 }
 
 double stream_bandwidth(StreamKind kind, int threads, int repeats, size_t mib) {

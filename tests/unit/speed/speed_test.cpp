@@ -53,6 +53,12 @@ TEST(StreamSampler, EveryKindAtOneAndTwoThreads) {
       EXPECT_TRUE(std::isfinite(g)) << to_string(k) << " " << t;
       EXPECT_GT(g, 0.1) << to_string(k) << " " << t;
       EXPECT_LT(g, 10000.0) << to_string(k) << " " << t;
+      // The sample is every pass's bytes over the sample's whole time (not its median pass).
+      EXPECT_GE(s.last_passes(), 1) << to_string(k) << " " << t;
+      EXPECT_GE(s.last_seconds(), 0.02) << to_string(k) << " " << t;
+      EXPECT_NEAR(g, s.bytes_per_pass() * s.last_passes() / s.last_seconds() * 1e-9, 1e-9 * g);
+      const double per_element = k == StreamKind::kRead ? 4.0 : k == StreamKind::kTriad ? 12.0 : 16.0;
+      EXPECT_EQ(s.bytes_per_pass(), per_element * 16 * (1 << 20) / 4);
       const double b = stream_bandwidth(k, t, 2, 16);  // the same passes, counted rather than timed
       EXPECT_TRUE(std::isfinite(b)) << to_string(k) << " " << t;
       EXPECT_GT(b, 0.1) << to_string(k) << " " << t;
