@@ -16,6 +16,7 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include "pvm/errors.h"
 #include "pvm/rng.h"
@@ -26,15 +27,18 @@ namespace pvm {
 // Thread pool: a fixed set of workers, each owning a contiguous, cost-balanced range of units.
 // run() executes fn(worker) on every worker (the caller is worker 0) and returns after all finish.
 //
-// Hand-offs spin before they sleep: a worker waits for the next step by polling the generation for
-// up to kSpinMicroseconds, and the caller waits for the last worker the same way, before either
-// blocks on its condition variable. A blocked hand-off (futex wake plus the scheduler) took about
-// 38 us per step on the 2-vCPU development VM against 5 us spinning (a 500 us task handed back and
-// forth), and a step of paper_green_ball at 2 threads is about 1 ms (docs/performance.md). Spinning
-// only while every worker has a CPU of its own: with more workers than CPUs a spinning thread would
-// take the CPU of one that has work. Which worker computes which unit is unchanged, so results are too.
+// Hand-offs spin briefly before they sleep: a worker waits for the next step by polling the
+// generation for up to kSpinMicroseconds, and the caller waits for the last worker the same way,
+// before either blocks on its condition variable. A blocked hand-off (futex wake plus the scheduler)
+// took about 38 us per step on the 2-vCPU development VM against 5 us spinning (a 500 us task handed
+// back and forth), and a step of paper_green_ball at 2 threads is about 1 ms (docs/performance.md).
+// A waiter whose spin ran out (the caller decodes video between steps, or another process holds the
+// CPUs) does not spin for its next kRestAfterTimeout hand-offs, so a busy host loses at most a short
+// spin in every 16; the spin also yields the CPU every few microseconds. No spinning with more
+// workers than CPUs. Which worker computes which unit is unchanged, so results are too.
 struct Network::Pool {
-  static constexpr int kSpinMicroseconds = 200;
+  static constexpr int kSpinMicroseconds = 100;
+  static constexpr int kRestAfterTimeout = 15;
   explicit Pool(int n) : n_(n), spin_(n <= available_cpus()) {
     for (int w = 1; w < n_; ++w) threads_.emplace_back([this, w] { loop(w); });
   }
@@ -68,47 +72,66 @@ struct Network::Pool {
     } catch (...) {
       mine = std::current_exception();
     }
-    if (!spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+    if (!spin_until(caller_rest_, [this] { return pending_.load(std::memory_order_acquire) == 0; })) {
       std::unique_lock<std::mutex> lk(mu_);
       done_cv_.wait(lk, [this] { return pending_.load(std::memory_order_acquire) == 0; });
     }
-    std::lock_guard<std::mutex> lk(mu_);
-    fn_ = nullptr;
-    if (mine) std::rethrow_exception(mine);
-    if (error_) {
-      auto e = error_;
-      error_ = nullptr;
-      std::rethrow_exception(e);
+    std::exception_ptr theirs;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      fn_ = nullptr;
+      theirs = std::exchange(error_, nullptr);  // cleared even when the caller's own error wins
     }
+    if (mine) std::rethrow_exception(mine);
+    if (theirs) std::rethrow_exception(theirs);
   }
   int size() const { return n_; }
 
  private:
   static int available_cpus() {
+#if defined(__linux__)
     cpu_set_t set;
     if (sched_getaffinity(0, sizeof set, &set) == 0) return CPU_COUNT(&set);
+#endif
     const unsigned hc = std::thread::hardware_concurrency();
     return hc == 0 ? 1 : static_cast<int>(hc);
   }
-  // Polls done() for up to kSpinMicroseconds (when spinning is on); true once it holds.
+  static void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    asm volatile("yield");
+#endif
+  }
+  // Polls done() for up to kSpinMicroseconds, unless spinning is off or this waiter's `rest` says to
+  // skip it (after a spin that ran out); true once done() holds.
   template <class Done>
-  bool spin_until(Done done) const {
-    if (!spin_) return done();
+  bool spin_until(int& rest, Done done) const {
+    if (!spin_ || rest > 0) {
+      rest = std::max(0, rest - 1);
+      return done();
+    }
     const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(kSpinMicroseconds);
     for (;;) {
       for (int i = 0; i < 64; ++i) {
         if (done()) return true;
-        __builtin_ia32_pause();
+        cpu_relax();
       }
-      if (std::chrono::steady_clock::now() >= until) return done();
+      if (std::chrono::steady_clock::now() >= until) {
+        if (done()) return true;
+        rest = kRestAfterTimeout;
+        return false;
+      }
+      std::this_thread::yield();  // another thread that needs this CPU gets it
     }
   }
   void loop(int w) {
     uint64_t seen = 0;
+    int rest = 0;
     for (;;) {
       Task fn;
       void* ctx;
-      spin_until([&] { return generation_.load(std::memory_order_acquire) != seen; });
+      spin_until(rest, [&] { return generation_.load(std::memory_order_acquire) != seen; });
       {
         std::unique_lock<std::mutex> lk(mu_);
         cv_.wait(lk, [&] { return generation_.load(std::memory_order_relaxed) != seen; });
@@ -133,6 +156,7 @@ struct Network::Pool {
   }
   int n_;
   bool spin_;
+  int caller_rest_ = 0;  // the caller's hand-offs left without spinning
   std::vector<std::thread> threads_;
   std::mutex mu_;
   std::condition_variable cv_, done_cv_;
