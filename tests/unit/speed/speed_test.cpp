@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -49,13 +50,18 @@ TEST(StreamSampler, EveryKindAtOneAndTwoThreads) {
       StreamSampler s(k, t, 16);
       EXPECT_EQ(s.kind(), k);
       EXPECT_EQ(s.threads(), t);
+      const auto t0 = std::chrono::steady_clock::now();
       const double g = s.sample(0.02);
+      const double outer = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       EXPECT_TRUE(std::isfinite(g)) << to_string(k) << " " << t;
       EXPECT_GT(g, 0.1) << to_string(k) << " " << t;
       EXPECT_LT(g, 10000.0) << to_string(k) << " " << t;
       // The sample is every pass's bytes over the sample's whole time (not its median pass).
       EXPECT_GE(s.last_passes(), 1) << to_string(k) << " " << t;
       EXPECT_GE(s.last_seconds(), 0.02) << to_string(k) << " " << t;
+      EXPECT_LE(s.last_seconds(), outer) << to_string(k) << " " << t;
+      // Every pass counts: the figure is at least all passes' bytes over the call's own time.
+      EXPECT_GE(g, s.bytes_per_pass() * s.last_passes() / outer * 1e-9) << to_string(k) << " " << t;
       EXPECT_NEAR(g, s.bytes_per_pass() * s.last_passes() / s.last_seconds() * 1e-9, 1e-9 * g);
       const double per_element = k == StreamKind::kRead ? 4.0 : k == StreamKind::kTriad ? 12.0 : 16.0;
       EXPECT_EQ(s.bytes_per_pass(), per_element * 16 * (1 << 20) / 4);
