@@ -23,7 +23,8 @@ inline constexpr size_t kNameMax = 255;
 
 // An output that is written under a longer name beside it first (a staging folder, a temporary file)
 // and put in place at the end: refused before any work when that would fail only then. A dangling
-// symbolic link, and a last name that is too long once `added` characters are added (`how` says what
+// symbolic link, and a last name that is too long once `added` bytes are added (file systems count
+// bytes, so a name in UTF-8 reaches the limit in fewer characters) (`how` says what
 // is written beside it: "synth stages the output beside it"). `shown` is the path as given; throws
 // UsageError naming `option`.
 inline void check_output_name(const std::filesystem::path& out, const std::string& option, const std::string& shown,
@@ -35,9 +36,10 @@ inline void check_output_name(const std::filesystem::path& out, const std::strin
                      ") — make its target, or choose another " + option);
   const size_t n = out.filename().string().size();
   if (n > kNameMax - added)
-    throw UsageError(option + " " + shown + ": its last name has " + std::to_string(n) + " characters, and " + how +
-                     " under a name up to " + std::to_string(added) + " longer; at most " +
-                     std::to_string(kNameMax - added) + " — choose a shorter name");
+    throw UsageError(option + " " + shown + ": its last name is " + std::to_string(n) + " bytes long, and " + how +
+                     " under a name up to " + std::to_string(added) + " bytes longer; at most " +
+                     std::to_string(kNameMax - added) + " bytes (a file system's limit: " +
+                     std::to_string(kNameMax) + ") — choose a shorter name");
 }
 
 class StagingFolder {

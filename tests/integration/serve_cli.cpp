@@ -571,9 +571,12 @@ TEST(ServeCli, RenderRefusesNamesTooLongAndLinksToNothingBeforeRendering) {
     std::string out, extra, says;
   };
   for (const Case& c :
-       {Case{dir + "/" + std::string(236, 'n') + ".mp4", "", "its last name has 240 characters"},
-        Case{dir + "/" + std::string(246, 'n') + ".mp4", "", "at most 231 — choose a shorter name"},
-        Case{dir + "/" + std::string(224, 'n') + ".mp4", " --png-every 1", "at most 223 — choose a shorter name"},
+       {Case{dir + "/" + std::string(236, 'n') + ".mp4", "", "its last name is 240 bytes long"},
+        // File systems count bytes: 118 two-byte letters are 236 bytes, over the limit in fewer characters.
+        Case{dir + "/" + [] { std::string e; for (int i = 0; i < 118; ++i) e += "\xc3\xa9"; return e; }() + ".mp4", "",
+             "its last name is 240 bytes long"},
+        Case{dir + "/" + std::string(246, 'n') + ".mp4", "", "at most 231 bytes (a file system's limit: 255) — choose a shorter name"},
+        Case{dir + "/" + std::string(224, 'n') + ".mp4", " --png-every 1", "at most 223 bytes (a file system's limit: 255) — choose a shorter name"},
         Case{dir + "/dangling.mp4", "",
              "--out " + dir + "/dangling.mp4: is a symbolic link to nothing (" + dir +
                  "/nowhere/x.mp4) — make its target, or choose another --out"},

@@ -188,7 +188,7 @@ TEST(SimCli, SynthRefusesBadArgumentsWithoutOutput) {
   {
     Result r = pvm_cmd("synth --scenes 1 --frames 3 --size 16 --no-progress --out " + dir + "/" + std::string(240, 'n'));
     EXPECT_EQ(r.code, 2) << r.out;
-    EXPECT_NE(r.out.find("at most 231 — choose a shorter name"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("at most 231 bytes (a file system's limit: 255) — choose a shorter name"), std::string::npos) << r.out;
     fs::create_symlink(dir + "/nowhere", dir + "/dangling");
     r = pvm_cmd("synth --scenes 1 --frames 3 --size 16 --no-progress --out " + dir + "/dangling");
     EXPECT_EQ(r.code, 2) << r.out;
