@@ -194,6 +194,7 @@ class Network {
   int ring_slots() const { return lag_ + 1; }
   float* slot(const UnitLayout& L, int64_t t) { return &state_[L.ring + static_cast<size_t>(t % ring_slots()) * L.ring_stride]; }
   void prologue();
+  float* worker_set(int u, Scratch& s) const;
   // Pieces of a unit's work.
   void gather_signal(int u, const uint8_t* frame, const float* pub_in, float* sig) const;
   void build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s);

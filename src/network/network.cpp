@@ -171,6 +171,7 @@ struct Network::Pool {
 // Per-worker scratch vectors, sized for the largest unit; never reallocated during steps.
 struct Network::Scratch {
   std::vector<float> sig, old_past, target, err, teach, readout_hidden_delta, acc;
+  std::vector<float> set;  // an inference-only network's activation set (worker_set)
   std::vector<std::vector<float>> delta;   // predictor deltas per layer
   std::vector<std::vector<float>> rdelta;  // readout deltas per layer
   // Phase timing (set_phase_timing): this worker's sums, and the W0 pass's bounds in the current visit.
@@ -228,6 +229,9 @@ void Network::set_threads(int threads) {
   n = std::max(n, 1);
   pool_ = std::make_unique<Pool>(n);
   size_scratch(topo_, scratch_, n);
+  size_t set = 0;
+  for (const UnitLayout& L : layouts_) set = std::max(set, L.ring_stride);
+  for (auto& sc : scratch_) sc->set.assign(options_.inference_only ? set : 0, 0.0f);
   // Static, cost-balanced contiguous ranges of units per worker.
   ranges_.clear();
   double total = 0.0;
@@ -651,7 +655,7 @@ void Network::train_and_forward(int u, const float* sig, const float* teach, flo
         const float* tr = slot(N, step_ - lag_ + 1);  // train implies step_ - lag_ + 1 >= 0
         pf.span[0] = {tr, tr + N.ring_stride};
       }
-      pf.span[1] = {in, in + N.act_offset[1]};
+      if (!options_.inference_only) pf.span[1] = {in, in + N.act_offset[1]};  // (worker_set: in cache)
       pf.span[2] = {&state_[N.readout_acts], &state_[0] + N.state_end};
     }
     if (train && second_update) {
@@ -739,6 +743,22 @@ static void publish_outputs(const ModelSpec& spec, const Topology& topo, const U
   }
 }
 
+// An inference-only network's activation set of the step: the worker's own buffer, which stays in cache
+// from one unit to the next, instead of the unit's slot in the state (nothing reads that slot again: such
+// a network neither learns nor is saved), with this unit's bias slots set. The slot's lines (4 KB a unit
+// for the green-ball models) were read for ownership and written back every step: inference-only steps
+// x1.026 paper_green_ball_192, x1.028 paper_green_ball, x1.038 reference (1 thread, alternated in one
+// process, medians of 16-20 pairs). The same numbers reach the published vectors, readouts and
+// predictions (tested against a full network's frozen steps).
+float* Network::worker_set(int u, Scratch& s) const {
+  const UnitTopology& ut = topo_.units[u];
+  const UnitLayout& L = layouts_[u];
+  const float pbias = spec_.bias_free ? 0.0f : 1.0f;
+  float* set = s.set.data();
+  for (size_t k = 0; k < ut.predictor_layers.size(); ++k) set[L.act_offset[k] + ut.predictor_layers[k]] = pbias;
+  return set;
+}
+
 void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit) {
   const UnitLayout& L = layouts_[u];
   const int H = topo_.hidden_size;
@@ -752,9 +772,9 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
   Clock::time_point t0, t1, t2;
   if (timed) t0 = Clock::now();
   gather_signal(u, frame, pub_in, s.sig.data());
-  float* a_new = slot(L, t + 1);
+  float* a_new = options_.inference_only ? worker_set(u, s) : slot(L, t + 1);
   build_next_input(u, s.sig.data(), pub_in, a_new, s);
-  float* a_train = (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
+  float* a_train = options_.inference_only ? nullptr : (t - lag_ + 1 >= 0) ? slot(L, t - lag_ + 1) : nullptr;
   if (timed) t1 = Clock::now();
   train_and_forward(u, s.sig.data(), teach_patch(u, teach, s), a_train, a_new, true, s, next_unit);
   if (timed) t2 = Clock::now();

@@ -144,6 +144,41 @@ TEST(NetworkSnapshot, InferenceOnlyLoadRunsTheSameFrozenSteps) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/lite.pvm"));
 }
 
+// An inference-only network builds each unit's activation set in its worker's own buffer (not the unit's
+// slot in the state): with units of different sizes in turn on each worker (every layer, bias slots at
+// different places), two-step prediction and the reference's readout, at 2 and 3 threads, its frozen steps
+// still give exactly the full network's published vectors, readouts and predictions.
+TEST(NetworkSnapshot, InferenceOnlyStepsMatchTheFullNetworkOnEveryShape) {
+  const std::string dir = test::temp_dir("netsnap_infer_shapes");
+  ModelSpec two = tiny();
+  two.predict_two_steps = true;
+  two.readout_backprop = false;
+  two.backpropagate_readout_error = false;
+  for (const ModelSpec& spec : {tiny(), two, load_spec(test::source_path("model_zoo/small.json")),
+                                load_spec(test::source_path("model_zoo/reference_experiment1_green_ball.json"))}) {
+    Network net(spec, 3, 1);
+    run(net, 0, 40);  // context on from step 31
+    save_network(dir + "/n.pvm", net);
+    for (int threads : {2, 3}) {
+      LoadedNetwork full = load_network(dir + "/n.pvm", 1);
+      LoadedNetwork lite = load_network(dir + "/n.pvm", threads, NetworkOptions{.inference_only = true});
+      for (Network* n : {full.net.get(), lite.net.get()}) n->learning().frozen = true;
+      for (int t = 40; t < 52; ++t) {
+        auto f = frame_for(spec, t);
+        full.net->step(f.data());
+        lite.net->step(f.data());
+        ASSERT_EQ(full.net->published_hidden(), lite.net->published_hidden()) << spec.description << " step " << t;
+        ASSERT_EQ(full.net->published_readout(), lite.net->published_readout()) << spec.description << " step " << t;
+      }
+      for (int u = 0; u < static_cast<int>(full.net->topology().units.size()); ++u) {
+        auto a = full.net->prediction(u), b = lite.net->prediction(u);
+        ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin())) << spec.description << " unit " << u;
+      }
+      EXPECT_EQ(full.net->last_stats().prediction_error, lite.net->last_stats().prediction_error);
+    }
+  }
+}
+
 // Where the layouts before "split-output-major" kept each matrix: per unit, every predictor matrix
 // then every readout matrix, weights then momenta (computed here independently of the network).
 struct OldMat {
