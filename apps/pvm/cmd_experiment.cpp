@@ -431,6 +431,23 @@ int run_stage(const TrainOptions& t, const std::string& what, const nlohmann::js
               what.c_str(), rec.c_str(), record["seed"].dump().c_str(), t.resume_path.c_str());
         };
     }
+    if (!fs::exists(rec, ec)) {
+      // No record (deleted, or never written): the stage's own snapshot still says which seed and model it
+      // ran with, and a stage of another seed or model is not reused or continued as this one (it was,
+      // unchecked). The rest of a record (rates, snapshot steps) is not in the snapshot.
+      const LoadedNetwork own = load_network(from.string(), 1, NetworkOptions{.inference_only = true});
+      std::string k;
+      if (!record["seed"].is_number_unsigned() || own.net->seed() != record["seed"].get<uint64_t>())
+        k = "seed";
+      else if (!record["model"].is_null() &&
+               parse_spec(record["model"], "the experiment's model").to_json() != own.net->spec().to_json())
+        k = "model";
+      if (!k.empty())
+        throw UsageError(fmt::format("{} in {} was run with another configuration ('{}' differs from its snapshot {}; "
+                                     "the folder has no stage.json) — delete {} to run it again, or give the "
+                                     "experiment another \"out\"",
+                                     what, dir.string(), k, from.filename().string(), dir.string()));
+    }
     const int64_t done = snapshot_step(from.string());
     if (const std::string change = stage_data_change(from.string(), t.data); !change.empty())
       throw UsageError(fmt::format("{} in {} was trained on its data as it was, and {} — restore the data, or "

@@ -485,6 +485,28 @@ TEST(TrackingCli, ExperimentsOneAndTwoEndToEnd) {
   r = pvm_cmd("experiment exp1 --config " + dir + "/exp1b.json --out " + dir + "/e1");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("was run with another configuration ('snapshot_at' differs)"), std::string::npos) << r.out;
+  // Without its stage.json, the stage's own snapshot decides the seed and model (it was reused unchecked).
+  fs::remove(dir + "/e1/train/stage.json");
+  nlohmann::json c1seed = c1;
+  c1seed["seed"] = 7;
+  std::ofstream(dir + "/exp1_seed.json") << c1seed.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1_seed.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("training in " + dir + "/e1/train was run with another configuration ('seed' differs from "
+                       "its snapshot final.pvm; the folder has no stage.json)"),
+            std::string::npos)
+      << r.out;
+  nlohmann::json c1m = c1;
+  c1m["model_overrides"] = {{"tau", 0.25}};
+  std::ofstream(dir + "/exp1_model.json") << c1m.dump();
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1_model.json --out " + dir + "/e1");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("('model' differs from its snapshot final.pvm; the folder has no stage.json)"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(state_hash_of(dir + "/e1/train/final.pvm"), finished);
+  r = pvm_cmd("experiment exp1 --config " + dir + "/exp1.json --out " + dir + "/e1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("reusing training"), std::string::npos) << r.out;
 
   nlohmann::json c2 = {{"model", source_path("model_zoo/tiny.json")},
                        {"snapshots", {100, 150}},
