@@ -54,8 +54,19 @@ CLI::Validator whole_number_check(T lo = std::numeric_limits<T>::min(), T hi = s
                                   const std::string& description = "") {
   static_assert(std::is_integral_v<T> && !std::is_same_v<T, bool>);
   return CLI::Validator(
-      [lo, hi](std::string& v) {
-        if (v.empty()) return std::string();  // main() names an empty value as such
+      [lo, hi](std::string& given) {
+        if (given.empty()) return std::string();  // main() names an empty value as such
+        // The value as the messages show it: control characters escaped, so that the error stays one line
+        // (a value with a newline in it split the message in two).
+        std::string v;
+        for (const unsigned char ch : given) {
+          static const char* hex = "0123456789abcdef";
+          if (ch == '\n') v += "\\n";
+          else if (ch == '\t') v += "\\t";
+          else if (ch == '\r') v += "\\r";
+          else if (ch < 0x20 || ch == 0x7f) v += std::string("\\x") + hex[ch >> 4] + hex[ch & 15];
+          else v += static_cast<char>(ch);
+        }
         T x{};
         bool out_of_range = false;
         // The range is named where it is the option's own (a seed's, a port's, or bounds given here); an
@@ -64,7 +75,7 @@ CLI::Validator whole_number_check(T lo = std::numeric_limits<T>::min(), T hi = s
         const bool own_range = lo != std::numeric_limits<T>::min() || hi != std::numeric_limits<T>::max() ||
                                !std::is_signed_v<T>;
         const std::string range = std::to_string(lo) + " to " + std::to_string(hi);
-        if (!parse_whole_number(v, x, out_of_range) && !out_of_range)
+        if (!parse_whole_number(given, x, out_of_range) && !out_of_range)
           return "'" + v + "' is not a whole number — give one" + (own_range ? " from " + range : std::string()) +
                  " in decimal digits";
         if (!own_range && (out_of_range || x < lo || x > hi)) {
@@ -73,7 +84,7 @@ CLI::Validator whole_number_check(T lo = std::numeric_limits<T>::min(), T hi = s
                  (below ? "is at least " + std::to_string(lo) : "is at most " + std::to_string(hi));
         }
         if (out_of_range || x < lo || x > hi) return v + " is out of range — give a whole number from " + range;
-        v = std::to_string(x);
+        given = std::to_string(x);
         return std::string();
       },
       description, kWholeNumberCheck);

@@ -405,6 +405,9 @@ TEST(CliBadInput, IntegerOptionsOutsideTheirRangeAreOneLineErrors) {
       {"train --model " + tiny + " --data x --steps 0x10",
        "--steps: '0x10' is not a whole number — give one in decimal digits —"},
       {"train --model " + tiny + " --data x --steps 1e3", "--steps: '1e3' is not a whole number"},
+      // A control character is shown escaped, so the message stays one line (a newline split it in two).
+      {"train --model " + tiny + " --data x --steps '1\n2'", "--steps: '1\\n2' is not a whole number"},
+      {"train --model " + tiny + " --data x --steps 1 --seed '7\x01'", "--seed: '7\\x01' is not a whole number"},
       {"train --model " + tiny + " --data x --steps 1 --console 99999999999999999999",
        "--console: " + big + " is not a port"},
       {"render --snapshot s.pvm --data x --out " + dir + "/r.mp4 --max-frames " + big,
