@@ -221,7 +221,15 @@ void preactivate_unaligned(const float* a, const MatrixView& W, float* acc, Skip
 // Frozen steps, 1 thread, alternated in one process against the kernel that came before it (four rows
 // at a time, each chunk assembled from two aligned lines with a two-source permute, the next group of
 // rows prefetched): paper_green_ball x1.09-1.14, reference x1.04-1.05, hidden 10 x1.05, 2 threads
-// x1.11; 2 KB ahead x1.03-1.06, 8 KB x1.00-1.09.
+// x1.11; 2 KB ahead x1.03-1.06, 8 KB x1.00-1.09. The stream's prefetch is non-temporal (NTA): the
+// weights are read once a step, and with T0 they pushed out of the caches what the visit reads
+// around its W0 pass (published vectors of the context, the unit's state, bookkeeping). Frozen
+// paper_green_ball_192 x1.033 (its input phase 545 -> 485 ns, publish 170 -> 151 ns, W0 pass 4.86 ->
+// 4.76 us a visit), x1.029 at 2 threads, inference-only x1.017, hidden 10 x1.055, reference x1.027,
+// paper_green_ball x0.99-1.00 (alternated in one process, medians of 20-24 pairs); NTA 2 KB or 8 KB
+// ahead: x1.00 and x0.97 against 4 KB. (Without any stream prefetch: x0.91, W0 pass +25 %: in a step the
+// hardware prefetcher does not carry this stream, though alone, 49-row matrices back to back, the
+// kernel reads at 0.6-0.9 of the sum stream without it and 0.9-1.09 with it.)
 constexpr int kFrameAheadFloats = 1024;
 
 void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also) {
@@ -243,7 +251,7 @@ void preactivate_frame(const float* a, const MatrixView& W, float* acc, Skip ski
       s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, ab + p), _mm512_maskz_load_ps(k, wb + p)));
     };
     auto whole = [&](int p) {
-      _mm_prefetch(reinterpret_cast<const char*>(wb + p + kFrameAheadFloats), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(wb + p + kFrameAheadFloats), _MM_HINT_NTA);
       s = _mm512_add_ps(s, _mm512_mul_ps(_mm512_loadu_ps(ab + p), _mm512_load_ps(wb + p)));
     };
     auto every4 = [&] {
