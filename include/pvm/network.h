@@ -109,6 +109,15 @@ class Network {
   bool inference_only() const { return options_.inference_only; }
   int threads() const;
   void set_threads(int threads);
+  // The units each worker starts a step with: [begin, end) per worker, contiguous and covering every
+  // unit, balanced by cost in set_threads. A worker done with its own takes units from the back of the
+  // others' (so the bits never depend on the split); set_worker_ranges replaces the split (tests give
+  // one worker nothing to make it take units) and throws UsageError unless the ranges are such a cover
+  // with one range per worker.
+  const std::vector<std::pair<int, int>>& worker_ranges() const { return ranges_; }
+  void set_worker_ranges(const std::vector<std::pair<int, int>>& ranges);
+  // Units visited so far by a worker other than the one whose range they started in.
+  int64_t units_taken_over() const;
 
   // One step (§3): `frame` is input_size × input_size × input_channels uint8, row-major HWC, BGR.
   // `teach`, if given, holds one teaching heatmap per layer ((b_l r_l)^2 floats, row-major; nullptr
@@ -203,6 +212,8 @@ class Network {
                          bool fused, Scratch& s, int next_unit = -1);
   void forward_unit(int u, float* set);
   void visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit);
+  // Worker w's share of a step: its own range from the front, then units from the back of the others'.
+  void run_worker(int w, const uint8_t* frame, const std::vector<const float*>* teach);
   void finish_step();
   const float* teach_patch(int u, const std::vector<const float*>* teach, Scratch& s) const;
 
@@ -230,6 +241,8 @@ class Network {
   std::unique_ptr<Pool> pool_;
   std::vector<std::unique_ptr<Scratch>> scratch_;
   std::vector<std::pair<int, int>> ranges_;  // units [begin, end) per worker
+  struct Claim;
+  std::unique_ptr<Claim[]> claims_;          // per worker: what is left of its range in this step
   bool phase_timing_ = false;
   std::vector<double> prev_lr_;              // three-phase order: rates of the previous step
 };

@@ -168,6 +168,18 @@ struct Network::Pool {
   std::exception_ptr error_;
 };
 
+// What is left of a worker's range in the current step, [next, end), packed in one word so that its
+// owner taking units from the front and another worker taking them from the back agree through one
+// compare-and-swap each; a cache line of its own.
+struct alignas(64) Network::Claim {
+  std::atomic<uint64_t> word{0};
+  static uint64_t pack(int next, int end) {
+    return (static_cast<uint64_t>(static_cast<uint32_t>(next)) << 32) | static_cast<uint32_t>(end);
+  }
+  static int next(uint64_t w) { return static_cast<int>(w >> 32); }
+  static int end(uint64_t w) { return static_cast<int>(w & 0xffffffffu); }
+};
+
 // Per-worker scratch vectors, sized for the largest unit; never reallocated during steps.
 struct Network::Scratch {
   std::vector<float> sig, old_past, target, err, teach, readout_hidden_delta, acc;
@@ -177,6 +189,7 @@ struct Network::Scratch {
   // Phase timing (set_phase_timing): this worker's sums, and the W0 pass's bounds in the current visit.
   PhaseSeconds phases;
   std::chrono::steady_clock::time_point w0_begin, w0_end;
+  int64_t taken_over = 0;  // units this worker took from the back of another's range
 };
 
 namespace {
@@ -246,6 +259,27 @@ void Network::set_threads(int threads) {
     ranges_.emplace_back(begin, end);
     begin = end;
   }
+  claims_ = std::make_unique<Claim[]>(n);
+}
+
+void Network::set_worker_ranges(const std::vector<std::pair<int, int>>& ranges) {
+  const int nunits = static_cast<int>(layouts_.size());
+  bool ok = static_cast<int>(ranges.size()) == threads();
+  int at = 0;
+  for (const auto& [b, e] : ranges) {
+    ok = ok && b == at && e >= b;
+    at = e;
+  }
+  if (!ok || at != nunits)
+    throw UsageError(fmt::format("worker ranges must be {} contiguous [begin, end) ranges covering units 0 to {}",
+                                 threads(), nunits));
+  ranges_ = ranges;
+}
+
+int64_t Network::units_taken_over() const {
+  int64_t n = 0;
+  for (const auto& s : scratch_) n += s->taken_over;
+  return n;
 }
 
 // A model whose arrays exceed the machine's memory fails here, before any is allocated, with its size,
@@ -794,6 +828,46 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
   }
 }
 
+// Units a worker takes at a time from the back of another's range once its own is done (4 visits of
+// paper_green_ball_192 are about 25 us at 2 threads).
+constexpr int kStealUnits = 4;
+
+// The static ranges are balanced by cost, but the two virtual CPUs of this host are not equally fast
+// from one step to the next: at 2 threads the first worker to finish waited for the other 285 us a
+// step on average (6.5 % of a paper_green_ball_192 step). So a worker done with its range takes units
+// from the back of the others' ranges, a few at a time, while their owners go on from the front. Every
+// unit is still visited once a step, and a visit's results do not depend on the worker (its scratch
+// holds nothing from one visit to the next), so the bits are those of any other split (tested with a
+// split that leaves one worker almost everything).
+void Network::run_worker(int w, const uint8_t* frame, const std::vector<const float*>* teach) {
+  Scratch& s = *scratch_[w];
+  const int n = static_cast<int>(ranges_.size());
+  // The claims only divide unit indices among the workers (each index is taken by exactly one
+  // compare-and-swap); what the visits write is published by the pool's hand-off at the end of the step.
+  std::atomic<uint64_t>& mine = claims_[w].word;
+  uint64_t c = mine.load(std::memory_order_relaxed);
+  for (;;) {
+    const int next = Claim::next(c), end = Claim::end(c);
+    if (next >= end) break;
+    if (!mine.compare_exchange_weak(c, Claim::pack(next + 1, end), std::memory_order_relaxed)) continue;
+    visit(next, frame, teach, s, next + 1 < end ? next + 1 : -1);
+    c = mine.load(std::memory_order_relaxed);
+  }
+  for (int k = 1; k < n; ++k) {
+    std::atomic<uint64_t>& theirs = claims_[(w + k) % n].word;
+    uint64_t t = theirs.load(std::memory_order_relaxed);
+    for (;;) {
+      const int next = Claim::next(t), end = Claim::end(t);
+      if (next >= end) break;
+      const int take = std::min(kStealUnits, (end - next + 1) / 2);
+      if (!theirs.compare_exchange_weak(t, Claim::pack(next, end - take), std::memory_order_relaxed)) continue;
+      for (int u = end - take; u < end; ++u) visit(u, frame, teach, s, u + 1 < end ? u + 1 : -1);
+      s.taken_over += take;
+      t = theirs.load(std::memory_order_relaxed);
+    }
+  }
+}
+
 void Network::set_phase_timing(bool on) {
   phase_timing_ = on;
   if (on)
@@ -918,12 +992,12 @@ void Network::step(const uint8_t* frame, const std::vector<const float*>* teach)
     const uint8_t* frame;
     const std::vector<const float*>* teach;
   } ctx{this, frame, teach};
+  for (size_t w = 0; w < ranges_.size(); ++w)
+    claims_[w].word.store(Claim::pack(ranges_[w].first, ranges_[w].second), std::memory_order_relaxed);
   pool_->run(
       [](void* p, int w) {
         Ctx& c = *static_cast<Ctx*>(p);
-        Scratch& s = *c.net->scratch_[w];
-        const auto [b, e] = c.net->ranges_[w];
-        for (int u = b; u < e; ++u) c.net->visit(u, c.frame, c.teach, s, u + 1 < e ? u + 1 : -1);
+        c.net->run_worker(w, c.frame, c.teach);
       },
       &ctx);
   ++step_;

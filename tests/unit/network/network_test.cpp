@@ -259,6 +259,59 @@ TEST(Determinism, SameResultForAnyThreadCount) {
   EXPECT_EQ(hashes[0], hashes[2]);
 }
 
+// A worker done with its own range takes units from the back of the others'. Splits that leave a worker
+// nothing (so it only takes units) or almost everything give the same bits as one thread, learning with
+// readouts and then frozen, and units are taken.
+TEST(Determinism, UnitsTakenAcrossWorkersGiveTheSameBits) {
+  ModelSpec s = small_spec();
+  s.layer_shapes = {8, 4, 2, 1};
+  s.readout_block_size = {1, 2, 4, 8};
+  s.enable_readout = {1, 1, 1, 1};
+  const int n = build_topology(s).units.size();
+  const std::vector<std::vector<std::pair<int, int>>> splits = {
+      {{0, 0}, {0, n}}, {{0, n - 1}, {n - 1, n}}, {{0, 0}, {0, 1}, {1, n}}, {{0, n - 2}, {n - 2, n}, {n, n}}};
+  auto run = [&](const std::vector<std::pair<int, int>>* split, int64_t* taken) {
+    Network net(s, 11, split ? static_cast<int>(split->size()) : 1);
+    if (split) net.set_worker_ranges(*split);
+    std::mt19937 rng(5);
+    std::vector<uint64_t> hashes;
+    for (int t = 0; t < 60; ++t) {
+      const bool learn = t < 40;
+      set_rates(net, nullptr, learn ? 0.01 : 0.0, learn ? 0.01 : 0.0, 1.0, 1.0);
+      auto f = random_frame(s, rng);
+      auto maps = teach_maps(net, t);
+      std::vector<const float*> ptrs;
+      for (auto& m : maps) ptrs.push_back(m.data());
+      net.step(f.data(), &ptrs);
+      if (t % 10 == 9) hashes.push_back(net.state_hash());
+    }
+    if (taken) *taken = net.units_taken_over();
+    return hashes;
+  };
+  const std::vector<uint64_t> one = run(nullptr, nullptr);
+  for (const auto& split : splits) {
+    int64_t taken = 0;
+    EXPECT_EQ(run(&split, &taken), one) << split.size() << " workers, first range ends at " << split[0].second;
+    EXPECT_GT(taken, 0) << split.size() << " workers, first range ends at " << split[0].second;
+  }
+}
+
+TEST(Determinism, WorkerRangesMustCoverEveryUnitOnce) {
+  ModelSpec s = small_spec();
+  Network net(s, 11, 2);
+  const int n = static_cast<int>(net.layouts().size());
+  ASSERT_EQ(net.worker_ranges().size(), 2u);
+  EXPECT_EQ(net.worker_ranges().front().first, 0);
+  EXPECT_EQ(net.worker_ranges().back().second, n);
+  EXPECT_THROW(net.set_worker_ranges({{0, n}}), UsageError);                      // one range for two workers
+  EXPECT_THROW(net.set_worker_ranges({{0, 2}, {3, n}}), UsageError);              // a gap
+  EXPECT_THROW(net.set_worker_ranges({{0, 2}, {2, n - 1}}), UsageError);          // not every unit
+  EXPECT_THROW(net.set_worker_ranges({{0, 3}, {2, n}}), UsageError);              // an overlap
+  EXPECT_THROW(net.set_worker_ranges({{0, 3}, {3, 1}, {1, n}}), UsageError);      // three ranges
+  net.set_worker_ranges({{0, 1}, {1, n}});
+  EXPECT_EQ(net.worker_ranges()[0].second, 1);
+}
+
 // Phase timing is a diagnostic: the same bits with it on, nothing timed while off, and with it on the
 // phases add up to the visits' time.
 TEST(Determinism, PhaseTimingChangesNothing) {
