@@ -110,13 +110,14 @@ class Network {
   int threads() const;
   void set_threads(int threads);
   // The units each worker starts a step with: [begin, end) per worker, contiguous and covering every
-  // unit, balanced by cost in set_threads. A worker done with its own takes units from the back of the
-  // others' (so the bits never depend on the split); set_worker_ranges replaces the split (tests give
-  // one worker nothing to make it take units) and throws UsageError unless the ranges are such a cover
-  // with one range per worker.
+  // unit (empty ranges allowed), balanced by cost in set_threads, which replaces any earlier split. A
+  // worker done with its own takes units from the back of the others'. The bits never depend on the
+  // split or on which worker visits a unit (a visit keeps nothing in its worker from one unit to the
+  // next); set_worker_ranges replaces the split (tests give a worker nothing, so that it only takes
+  // units) and throws UsageError unless the ranges are such a cover with one range per worker.
   const std::vector<std::pair<int, int>>& worker_ranges() const { return ranges_; }
   void set_worker_ranges(const std::vector<std::pair<int, int>>& ranges);
-  // Units visited so far by a worker other than the one whose range they started in.
+  // Units taken from the back of another worker's range since the last set_threads (a diagnostic).
   int64_t units_taken_over() const;
 
   // One step (§3): `frame` is input_size × input_size × input_channels uint8, row-major HWC, BGR.

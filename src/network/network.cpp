@@ -24,7 +24,8 @@
 namespace pvm {
 
 // ---------------------------------------------------------------------------------------------
-// Thread pool: a fixed set of workers, each owning a contiguous, cost-balanced range of units.
+// Thread pool: a fixed set of workers (each starts a step with a contiguous, cost-balanced range of
+// units and then takes units from the back of the others': Network::run_worker).
 // run() executes fn(worker) on every worker (the caller is worker 0) and returns after all finish.
 //
 // Hand-offs spin briefly before they sleep: a worker waits for the next step by polling the
@@ -35,7 +36,7 @@ namespace pvm {
 // A waiter whose spin ran out (the caller decodes video between steps, or another process holds the
 // CPUs) does not spin for its next kRestAfterTimeout hand-offs, so a busy host loses at most a short
 // spin in every 16; the spin also yields the CPU every few microseconds. No spinning with more
-// workers than CPUs. Which worker computes which unit is unchanged, so results are too.
+// workers than CPUs. Spinning changes only when a worker starts, not what a visit computes.
 struct Network::Pool {
   static constexpr int kSpinMicroseconds = 100;
   static constexpr int kRestAfterTimeout = 15;
@@ -245,7 +246,7 @@ void Network::set_threads(int threads) {
   size_t set = 0;
   for (const UnitLayout& L : layouts_) set = std::max(set, L.ring_stride);
   for (auto& sc : scratch_) sc->set.assign(options_.inference_only ? set : 0, 0.0f);
-  // Static, cost-balanced contiguous ranges of units per worker.
+  // Cost-balanced contiguous ranges of units per worker, where each starts a step (run_worker).
   ranges_.clear();
   double total = 0.0;
   for (const auto& L : layouts_) total += L.cost;

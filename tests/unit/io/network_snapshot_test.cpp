@@ -162,7 +162,11 @@ TEST(NetworkSnapshot, InferenceOnlyStepsMatchTheFullNetworkOnEveryShape) {
     for (int threads : {2, 3}) {
       LoadedNetwork full = load_network(dir + "/n.pvm", 1);
       LoadedNetwork lite = load_network(dir + "/n.pvm", threads, NetworkOptions{.inference_only = true});
-      for (Network* n : {full.net.get(), lite.net.get()}) n->learning().frozen = true;
+      const int n = static_cast<int>(lite.net->topology().units.size());
+      // At 2 threads the first worker starts with nothing: it visits only units it takes from the other's
+      // range, into its own activation buffer (worker_set).
+      if (threads == 2) lite.net->set_worker_ranges({{0, 0}, {0, n}});
+      for (Network* m : {full.net.get(), lite.net.get()}) m->learning().frozen = true;
       for (int t = 40; t < 52; ++t) {
         auto f = frame_for(spec, t);
         full.net->step(f.data());
@@ -175,6 +179,9 @@ TEST(NetworkSnapshot, InferenceOnlyStepsMatchTheFullNetworkOnEveryShape) {
         ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin())) << spec.description << " unit " << u;
       }
       EXPECT_EQ(full.net->last_stats().prediction_error, lite.net->last_stats().prediction_error);
+      if (threads == 2) {
+        EXPECT_GT(lite.net->units_taken_over(), 0) << spec.description;
+      }
     }
   }
 }

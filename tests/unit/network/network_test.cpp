@@ -307,7 +307,8 @@ TEST(Determinism, WorkerRangesMustCoverEveryUnitOnce) {
   EXPECT_THROW(net.set_worker_ranges({{0, 2}, {3, n}}), UsageError);              // a gap
   EXPECT_THROW(net.set_worker_ranges({{0, 2}, {2, n - 1}}), UsageError);          // not every unit
   EXPECT_THROW(net.set_worker_ranges({{0, 3}, {2, n}}), UsageError);              // an overlap
-  EXPECT_THROW(net.set_worker_ranges({{0, 3}, {3, 1}, {1, n}}), UsageError);      // three ranges
+  EXPECT_THROW(net.set_worker_ranges({{0, 3}, {3, 4}, {4, n}}), UsageError);      // three ranges
+  EXPECT_THROW(net.set_worker_ranges({{0, 3}, {3, 1}}), UsageError);              // a range backwards
   net.set_worker_ranges({{0, 1}, {1, n}});
   EXPECT_EQ(net.worker_ranges()[0].second, 1);
 }
