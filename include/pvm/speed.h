@@ -18,6 +18,11 @@ enum class StreamKind {
 };
 const char* to_string(StreamKind k);
 
+// One pass of a stream over elements [lo, hi) of its arrays (a, and b, c where the kind has them), with
+// one prefetch per 4 KB page a few pages ahead: read returns the sum of a; triad sets a = b + 0.5 c;
+// read-modify-write sets m = 0.5 b + 1e-6 a, b = m, a += m. (What StreamSampler times; exposed for tests.)
+float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo, size_t hi);
+
 // Sustained bandwidth in GB/s (1e9 bytes/s) of `kind` over arrays of `mib` MiB each (far larger than
 // the caches), split over `threads` threads (in lockstep, as StreamSampler): the median of `repeats`
 // timed passes after one warm-up.

@@ -36,7 +36,20 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-// One pass of the stream over [lo, hi); returns a value that depends on the data (kept alive).
+// One prefetch per 4 KB page, this far ahead (floats): the first line of the page three pages on. The
+// hardware prefetcher stops at page boundaries, and on this virtual machine a page's first access also
+// waits for its translation, so the plain loops (what this was until 18 December) lose a little at
+// every page. Against them, with 128 MiB arrays, alternated (medians of 21-41 rounds): the read pass
+// x1.14-1.18, the triad x1.11, the read-modify-write x1.04; the read samples alternated with frozen
+// paper_green_ball_192 steps in one process x1.12; and 2 MB pages (MADV_HUGEPAGE) give the plain read
+// the same gain (the prefetch then adds nothing). The step's kernels prefetch every line 4 KB ahead,
+// so they already had what this gives; the plain loops put the roofline below what the machine
+// sustains, and every fraction above its true value (docs/performance.md).
+constexpr size_t kPageFloats = 1024, kPageAheadFloats = 4 * kPageFloats;
+
+}  // namespace
+
+// A page at a time; the prefetches may run up to 16 KB past hi (a hint: never faults).
 float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo, size_t hi) {
   switch (kind) {
     case StreamKind::kRead: {
@@ -46,6 +59,7 @@ float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo
       // Four independent 8-wide sums: bound by the loads, not by the add latency.
       __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
       for (; i + 32 <= hi; i += 32) {
+        if (i % kPageFloats == lo % kPageFloats) __builtin_prefetch(a + i + kPageAheadFloats, 0, 3);
         s0 = _mm256_add_ps(s0, _mm256_loadu_ps(a + i));
         s1 = _mm256_add_ps(s1, _mm256_loadu_ps(a + i + 8));
         s2 = _mm256_add_ps(s2, _mm256_loadu_ps(a + i + 16));
@@ -56,27 +70,38 @@ float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo
       for (float v : lanes) t += v;
 #else
       float s[16] = {};
-      for (; i + 16 <= hi; i += 16)
+      for (; i + 16 <= hi; i += 16) {
+        if (i % kPageFloats == lo % kPageFloats) __builtin_prefetch(a + i + kPageAheadFloats, 0, 3);
         for (int k = 0; k < 16; ++k) s[k] += a[i + k];
+      }
       for (float v : s) t += v;
 #endif
       for (; i < hi; ++i) t += a[i];
       return t;
     }
     case StreamKind::kTriad:
-      for (size_t i = lo; i < hi; ++i) a[i] = b[i] + 0.5f * c[i];
+      for (size_t j = lo; j < hi; j += kPageFloats) {
+        __builtin_prefetch(a + j + kPageAheadFloats, 1, 3);
+        __builtin_prefetch(b + j + kPageAheadFloats, 0, 3);
+        __builtin_prefetch(c + j + kPageAheadFloats, 0, 3);
+        const size_t e = std::min(hi, j + kPageFloats);
+        for (size_t i = j; i < e; ++i) a[i] = b[i] + 0.5f * c[i];
+      }
       return a[lo];
     default:
-      for (size_t i = lo; i < hi; ++i) {
-        const float m = 0.5f * b[i] + 1e-6f * a[i];
-        b[i] = m;
-        a[i] += m;
+      for (size_t j = lo; j < hi; j += kPageFloats) {
+        __builtin_prefetch(a + j + kPageAheadFloats, 1, 3);
+        __builtin_prefetch(b + j + kPageAheadFloats, 1, 3);
+        const size_t e = std::min(hi, j + kPageFloats);
+        for (size_t i = j; i < e; ++i) {
+          const float m = 0.5f * b[i] + 1e-6f * a[i];
+          b[i] = m;
+          a[i] += m;
+        }
       }
       return a[lo];
   }
 }
-
-}  // namespace
 
 StreamSampler::StreamSampler(StreamKind kind, int threads, size_t mib)
     : kind_(kind),

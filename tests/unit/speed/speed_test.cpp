@@ -44,6 +44,33 @@ TEST(PairedFraction, NeedsOneMoreStreamSampleThanRounds) {
   EXPECT_THROW(paired_fraction({1}, {1, 2, 3}), std::invalid_argument);
 }
 
+// The passes go a page at a time with prefetches ahead: every element of [lo, hi) is read or written
+// exactly as the plain loop would, none outside it, for ranges that start and end inside a page.
+TEST(StreamPass, EveryElementOfTheRangeAndNoOther) {
+  const size_t n = 5000;
+  for (auto [lo, hi] : {std::pair<size_t, size_t>{0, n}, {7, 4103}, {1000, 1031}, {3, 3}, {2048, 3072}}) {
+    std::vector<float> a(n), b(n), c(n);
+    auto fill = [&] {
+      for (size_t i = 0; i < n; ++i) a[i] = float(i % 7), b[i] = float(i % 5) + 1, c[i] = float(i % 3) * 2;
+    };
+    fill();
+    double want = 0;
+    for (size_t i = lo; i < hi; ++i) want += a[i];  // small integers: every order of the sum is exact
+    EXPECT_EQ(stream_pass(StreamKind::kRead, a.data(), nullptr, nullptr, lo, hi), static_cast<float>(want)) << lo;
+    stream_pass(StreamKind::kTriad, a.data(), b.data(), c.data(), lo, hi);
+    for (size_t i = 0; i < n; ++i)
+      ASSERT_EQ(a[i], i >= lo && i < hi ? b[i] + 0.5f * c[i] : float(i % 7)) << lo << " " << i;
+    fill();
+    stream_pass(StreamKind::kReadModifyWrite, a.data(), b.data(), nullptr, lo, hi);
+    for (size_t i = 0; i < n; ++i) {
+      const float a0 = float(i % 7), b0 = float(i % 5) + 1, m = 0.5f * b0 + 1e-6f * a0;
+      const bool in = i >= lo && i < hi;
+      ASSERT_EQ(b[i], in ? m : b0) << lo << " " << i;
+      ASSERT_EQ(a[i], in ? a0 + m : a0) << lo << " " << i;
+    }
+  }
+}
+
 TEST(StreamSampler, EveryKindAtOneAndTwoThreads) {
   for (StreamKind k : {StreamKind::kRead, StreamKind::kTriad, StreamKind::kReadModifyWrite})
     for (int t : {1, 2}) {
