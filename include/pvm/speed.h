@@ -38,8 +38,9 @@ class StreamSampler {
  public:
   StreamSampler(StreamKind kind, int threads, size_t mib = 128);
   // GB/s of passes over the arrays for at least `seconds` (at least one pass): the bytes of every pass
-  // over the time from the first pass's start to the last one's end. The threads stream their shares
-  // of a pass in lockstep, as the workers of a step do, so a pass takes as long as its slowest share.
+  // over the time from the first pass's start to the last one's end. The threads start and end each
+  // pass together, as the workers of a step do, and take its 1 MiB chunks from a shared counter, as the
+  // workers take units from each other, so a slower thread streams less of the pass.
   double sample(double seconds);
   // The last sample's passes and seconds (its GB/s = passes * bytes_per_pass() / seconds / 1e9).
   int64_t last_passes() const { return last_passes_; }

@@ -9,6 +9,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <atomic>
 #include <thread>
 
 #if defined(__AVX2__)
@@ -49,8 +50,14 @@ constexpr size_t kPageFloats = 1024, kPageAheadFloats = 4 * kPageFloats;
 
 }  // namespace
 
-// A page at a time; the prefetches may run up to 16 KB past hi (a hint: never faults).
+// A page at a time; the prefetches may run up to 16 KB past hi (a hint: never faults). The first pages
+// of the range are prefetched at its start (a pass may be one chunk of a longer array).
 float stream_pass(StreamKind kind, float* a, float* b, const float* c, size_t lo, size_t hi) {
+  for (size_t k = 0; k < kPageAheadFloats && lo + k < hi; k += kPageFloats) {
+    __builtin_prefetch(a + lo + k, kind == StreamKind::kRead ? 0 : 1, 3);
+    if (kind != StreamKind::kRead) __builtin_prefetch(b + lo + k, kind == StreamKind::kTriad ? 0 : 1, 3);
+    if (kind == StreamKind::kTriad) __builtin_prefetch(c + lo + k, 0, 3);
+  }
   switch (kind) {
     case StreamKind::kRead: {
       size_t i = lo;
@@ -116,15 +123,28 @@ double StreamSampler::bytes_per_pass() const {
   return static_cast<double>(n_) * per_element;
 }
 
+// A pass's chunks (floats): 1 MiB, 128 to a 128 MiB pass, taken by the threads from a shared counter.
+constexpr size_t kChunkFloats = size_t(1) << 18;
+
 double StreamSampler::sample(double seconds) {
   const double bytes = bytes_per_pass();
   std::vector<float> sink(threads_, 0.0f);
-  // Passes in lockstep, as a step's workers run: every thread streams its share, and a pass ends when the
-  // last one is done (a barrier before and after each pass; the caller's thread is thread 0).
+  // Passes in lockstep (a barrier before and after each, as a step's workers start and end together;
+  // the caller's thread is thread 0), each pass's 1 MiB chunks taken by whichever thread is free, as a
+  // step's workers take units from each other's ranges: a pass ends when its last chunk is done. (Until
+  // 18 December each thread streamed a fixed half, so a pass took as long as the slower virtual CPU's
+  // half; the steps now balance, so the stream must too, or it would be the lower bound.)
   std::barrier sync(threads_);
+  std::atomic<size_t> next_chunk{0};
+  const size_t chunks = (n_ + kChunkFloats - 1) / kChunkFloats;
   bool stop = false;
   auto share = [&](int t) {
-    sink[t] += stream_pass(kind_, a_.data(), b_.data(), c_.data(), n_ * t / threads_, n_ * (t + 1) / threads_);
+    for (;;) {
+      const size_t c = next_chunk.fetch_add(1, std::memory_order_relaxed);
+      if (c >= chunks) return;
+      sink[t] += stream_pass(kind_, a_.data(), b_.data(), c_.data(), c * kChunkFloats,
+                             std::min(n_, (c + 1) * kChunkFloats));
+    }
   };
   std::vector<std::thread> ts;
   for (int t = 1; t < threads_; ++t)
@@ -146,10 +166,11 @@ double StreamSampler::sample(double seconds) {
   double elapsed = 0;
   for (;;) {
     share(0);
-    sync.arrive_and_wait();  // the pass is done when its slowest share is
+    sync.arrive_and_wait();  // the pass is done when its last chunk is
     ++passes;
     elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
     if (elapsed >= seconds) break;
+    next_chunk.store(0, std::memory_order_relaxed);  // ordered before the others' next claims by the barrier
     sync.arrive_and_wait();  // the next pass starts
   }
   last_passes_ = passes;
