@@ -97,30 +97,18 @@ void BM_Memory(benchmark::State& state) {
 }
 BENCHMARK(BM_Memory)->ArgNames({"model", "inference_only"})->ArgsProduct({{0, 1, 3, 4}, {0, 1}})->Iterations(1);
 
-// The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write) and a read-modify-write
-// stream like the momentum update (w += m = s·m + t·a, 16 bytes per element: read and write two
-// arrays), over arrays far larger than the caches, split across `threads` threads.
+// The memory roofline: STREAM-style triad (a = b + s·c: 12 bytes per element, two reads and a write), a
+// read-modify-write stream like the momentum update (16 bytes per element: read and write two arrays)
+// and a read stream, over arrays far larger than the caches, split across `threads` threads: the passes
+// of pvm::stream_pass, as the roofline of pvm bench-speed (one prefetch per 4 KB page ahead).
 void stream_kernel(benchmark::State& state, bool rmw, bool read_only = false) {
   const int threads = static_cast<int>(state.range(0));
   const size_t n = size_t(1) << 25;  // 32 Mi floats = 128 MiB per array
   std::vector<float> a(n, 1.0f), b(n, 2.0f), c(n, 0.5f);
   std::vector<float> sums(threads, 0.0f);
-  auto work = [&](size_t lo, size_t hi) {
-    if (read_only) {
-      float s[16] = {};
-      for (size_t i = lo; i + 16 <= hi; i += 16)
-        for (int k = 0; k < 16; ++k) s[k] += a[i + k];
-      sums[lo * threads / n] += s[0] + s[5] + s[15];
-    } else if (rmw) {
-      for (size_t i = lo; i < hi; ++i) {
-        const float m = 0.5f * b[i] + 1e-6f * c[0];
-        b[i] = m;
-        a[i] += m;
-      }
-    } else {
-      for (size_t i = lo; i < hi; ++i) a[i] = b[i] + 0.5f * c[i];
-    }
-  };
+  const pvm::StreamKind kind =
+      read_only ? pvm::StreamKind::kRead : rmw ? pvm::StreamKind::kReadModifyWrite : pvm::StreamKind::kTriad;
+  auto work = [&](size_t lo, size_t hi) { sums[lo * threads / n] += pvm::stream_pass(kind, a.data(), b.data(), c.data(), lo, hi); };
   for (auto _ : state) {
     std::vector<std::thread> ts;
     for (int t = 1; t < threads; ++t) ts.emplace_back(work, n * t / threads, n * (t + 1) / threads);
