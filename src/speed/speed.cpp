@@ -2,6 +2,7 @@
 #include "pvm/speed.h"
 
 #include <algorithm>
+#include <atomic>
 #include <barrier>
 #include <chrono>
 #include <cstdio>
@@ -9,7 +10,6 @@
 #include <random>
 #include <stdexcept>
 #include <string>
-#include <atomic>
 #include <thread>
 
 #if defined(__AVX2__)
