@@ -833,13 +833,13 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
 // paper_green_ball_192 are about 25 us at 2 threads).
 constexpr int kStealUnits = 4;
 
-// The static ranges are balanced by cost, but the two virtual CPUs of this host are not equally fast
+// The starting ranges are balanced by cost, but the two virtual CPUs of this host are not equally fast
 // from one step to the next: at 2 threads the first worker to finish waited for the other 285 us a
 // step on average (6.5 % of a paper_green_ball_192 step). So a worker done with its range takes units
 // from the back of the others' ranges, a few at a time, while their owners go on from the front. Every
 // unit is still visited once a step, and a visit's results do not depend on the worker (its scratch
-// holds nothing from one visit to the next), so the bits are those of any other split (tested with a
-// split that leaves one worker almost everything).
+// holds nothing from one visit to the next), so the bits are those of any other split (tested with splits
+// that leave a worker nothing or almost everything).
 void Network::run_worker(int w, const uint8_t* frame, const std::vector<const float*>* teach) {
   Scratch& s = *scratch_[w];
   const int n = static_cast<int>(ranges_.size());
