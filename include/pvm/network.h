@@ -212,6 +212,7 @@ class Network {
   void train_and_forward(int u, const float* sig, const float* teach_patch, float* a_train, float* a_new,
                          bool fused, Scratch& s, int next_unit = -1);
   void forward_unit(int u, float* set);
+  void prefetch_records(int u) const;  // cache hints for unit u's bookkeeping (visit)
   void visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit);
   // Worker w's share of a step: its own range from the front, then units from the back of the others'.
   void run_worker(int w, const uint8_t* frame, const std::vector<const float*>* teach);

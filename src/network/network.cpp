@@ -18,6 +18,7 @@
 #include <thread>
 #include <utility>
 
+#include "network/features.h"
 #include "pvm/errors.h"
 #include "pvm/rng.h"
 
@@ -464,40 +465,6 @@ void Network::gather_signal(int u, const uint8_t* frame, const float* pub_in, fl
   }
 }
 
-// The layer statistics' sums of one unit (sum |S - Pred| and sum |S - S_prev| over its signal, in double):
-// eight partial sums (value i in sum i mod 8) for the first 8 * floor(n / 8) values, combined in a fixed
-// tree, then the rest in order. One running sum per statistic was a chain of dependent double additions, 2 % of a frozen
-// visit of paper_green_ball_192 (docs/performance.md); the figures are diagnostics (logs, dashboard),
-// so only their last bits change, the same for every thread count.
-static void layer_stat_sums(const float* sig, const float* pred, const float* past, int n, double& err,
-                            double& pers) {
-  typedef float v4f __attribute__((vector_size(16)));
-  typedef double v4d __attribute__((vector_size(32)));
-  typedef long long v4l __attribute__((vector_size(32)));
-  const v4l magnitude = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
-  auto load = [](const float* q) {
-    v4f v;
-    std::memcpy(&v, q, sizeof v);
-    return __builtin_convertvector(v, v4d);
-  };
-  auto absolute = [&](v4d v) { return reinterpret_cast<v4d>(reinterpret_cast<v4l>(v) & magnitude); };
-  v4d e0 = {0, 0, 0, 0}, e1 = e0, p0 = e0, p1 = e0;
-  int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const v4d s0 = load(sig + i), s1 = load(sig + i + 4);
-    e0 += absolute(s0 - load(pred + i));
-    e1 += absolute(s1 - load(pred + i + 4));
-    p0 += absolute(s0 - load(past + i));
-    p1 += absolute(s1 - load(past + i + 4));
-  }
-  const v4d e = e0 + e1, p = p0 + p1;
-  err = (e[0] + e[1]) + (e[2] + e[3]);
-  pers = (p[0] + p[1]) + (p[2] + p[3]);
-  for (; i < n; ++i) {
-    err += std::fabs(static_cast<double>(sig[i]) - pred[i]);
-    pers += std::fabs(static_cast<double>(sig[i]) - past[i]);
-  }
-}
 // Features of S_t (§2.2) and the context (§2.3) into the next input vector; updates past and the
 // integral; records the layer statistics. Keeps S_{t-1} in s.old_past for the training targets.
 void Network::build_next_input(int u, const float* sig, const float* pub_in, float* a_new, Scratch& s) {
@@ -507,42 +474,17 @@ void Network::build_next_input(int u, const float* sig, const float* pub_in, flo
   float* past = &state_[L.past];
   float* integ = &state_[L.integral];
   const float* pred = &state_[L.pred];
-  const float tau = static_cast<float>(spec_.tau);
-  const bool paper_sign = spec_.error_feature_sign == ErrorSign::kPredictedMinusActual;
+  features::Options o;
+  o.derivative = spec_.use_derivative;
+  o.integral = spec_.use_integral;
+  o.error = spec_.use_error;
+  o.t_minus_2 = spec_.use_t_minus_2_block;
+  o.predicted_minus_actual = spec_.error_feature_sign == ErrorSign::kPredictedMinusActual;
+  o.tau = static_cast<float>(spec_.tau);
+  const features::Unit fu{sig, past, integ, pred, a_new, s.old_past.data(), ut.signal_size,
+                          ut.signal_block_sizes.data(), static_cast<int>(ut.signal_block_sizes.size())};
   double err = 0.0, pers = 0.0;
-  int k = 0, off = 0;
-  for (int n : ut.signal_block_sizes) {
-    const float* S = sig + off;
-    for (int i = 0; i < n; ++i) a_new[k + i] = S[i];
-    k += n;
-    if (spec_.use_derivative) {
-      for (int i = 0; i < n; ++i) a_new[k + i] = 0.5f * (S[i] - past[off + i]) + 0.5f;
-      k += n;
-    }
-    if (spec_.use_integral) {
-      for (int i = 0; i < n; ++i) a_new[k + i] = tau * integ[off + i] + (1.0f - tau) * S[i];
-      k += n;
-    }
-    if (spec_.use_error) {
-      for (int i = 0; i < n; ++i) {
-        const float d = paper_sign ? pred[off + i] - S[i] : S[i] - pred[off + i];
-        a_new[k + i] = 0.5f * d + 0.5f;
-      }
-      k += n;
-    }
-    if (spec_.use_t_minus_2_block) {
-      for (int i = 0; i < n; ++i) a_new[k + i] = past[off + i];
-      k += n;
-    }
-    off += n;
-  }
-  layer_stat_sums(sig, pred, past, ut.signal_size, err, pers);
-  float* __restrict old_past = s.old_past.data();
-  for (int i = 0; i < ut.signal_size; ++i) {
-    old_past[i] = past[i];
-    integ[i] = tau * integ[i] + (1.0f - tau) * sig[i];
-    past[i] = sig[i];
-  }
+  int k = fu.blocks == 1 ? features::one_pass(o, fu, err, pers) : features::by_block(o, fu, err, pers);
   unit_err_[u] = err;
   unit_pers_[u] = pers;
   const float lat = static_cast<float>(learning_.lateral_factor);
@@ -794,6 +736,22 @@ float* Network::worker_set(int u, Scratch& s) const {
   return set;
 }
 
+// The next unit's layout and topology records (about 200 bytes each, in two vectors of records): a
+// visit's first reads of them waited on cache misses, chained (the records hold the addresses of what
+// the visit reads next). Prefetched at the start of the visit before, they arrive during its W0 pass:
+// frozen paper_green_ball_192 x1.012-1.018, paper_green_ball x1.012 (1 thread, alternated in one
+// process, medians of 16-24 pairs); the vectors they point to, prefetched too once the records are in
+// cache (before the W0 pass): x0.997-1.002, not done.
+void Network::prefetch_records(int u) const {
+  auto lines = [](const void* p, size_t bytes) {
+    const uintptr_t b = reinterpret_cast<uintptr_t>(p) & ~uintptr_t{63};
+    const uintptr_t e = reinterpret_cast<uintptr_t>(p) + bytes;
+    for (uintptr_t q = b; q < e; q += 64) __builtin_prefetch(reinterpret_cast<const void*>(q), 0, 3);
+  };
+  lines(&layouts_[u], sizeof(UnitLayout));
+  lines(&topo_.units[u], sizeof(UnitTopology));
+}
+
 void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>* teach, Scratch& s, int next_unit) {
   const UnitLayout& L = layouts_[u];
   const int H = topo_.hidden_size;
@@ -806,6 +764,7 @@ void Network::visit(int u, const uint8_t* frame, const std::vector<const float*>
   const bool timed = phase_timing_;
   Clock::time_point t0, t1, t2;
   if (timed) t0 = Clock::now();
+  if (next_unit >= 0) prefetch_records(next_unit);
   gather_signal(u, frame, pub_in, s.sig.data());
   float* a_new = options_.inference_only ? worker_set(u, s) : slot(L, t + 1);
   build_next_input(u, s.sig.data(), pub_in, a_new, s);
