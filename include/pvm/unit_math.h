@@ -70,7 +70,15 @@ struct PrefetchRange {
 };
 void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip skip, PrefetchRange also);
 // Cache lines (64 bytes) a kernel prefetches per step to cover `r` in `steps` steps (at least 1).
-int prefetch_lines_per_step(const PrefetchRange& r, long steps);
+// (Inline: the kernels compute it for every matrix, 0.7 % of a frozen paper_green_ball_192 step as a call.)
+inline int prefetch_lines_per_step(const PrefetchRange& r, long steps) {
+  long lines = 0;
+  for (const auto& s : r.span)
+    if (s.end > s.begin) lines += (s.end - s.begin + 15) / 16;
+  if (steps <= 0) return 1;
+  const long per = (lines + steps - 1) / steps;
+  return static_cast<int>(per > 1 ? per : 1);
+}
 
 // out[j] = f(sum_i a[i] * W[j][i]) for j < out. `a` has W.in entries (bias included).
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip = {});

@@ -101,17 +101,27 @@ int by_block(const Options& o, const Unit& u, double& err, double& pers) {
 // Eight values at a time: the features and the update are the same expressions as by_block's (no
 // contraction: -ffp-contract=off), the statistics' partial sums take values i .. i + 3 and i + 4 ..
 // i + 7 as stat_sums does, and the remainder goes in order after the tree, so every bit is the same.
-// Frozen paper_green_ball_192 x1.015, reference x1.025 (the input phase about 50 ns shorter a visit).
-int one_pass(const Options& o, const Unit& u, double& err, double& pers) {
-  const int n = u.n;
+// A signal of several blocks (layers above 0: one block per signal unit) has its statistics summed
+// first (stat_sums reads past before the update writes it), then one pass per block. Against by_block
+// (frozen, 1 thread, alternated in one process, medians of 16-24 pairs): one-block signals
+// paper_green_ball_192 x1.009-1.015 (the input phase about 50 ns shorter a visit), several blocks
+// x1.001 paper_green_ball_192, x1.011 paper_green_ball.
+namespace {
+struct Sums {
+  v4d e0 = {0, 0, 0, 0}, e1 = e0, p0 = e0, p1 = e0;
+};
+
+// Block [off, off + n) of the signal; its features start at a_new. With sums (a one-block signal), the
+// statistics too, err and pers set.
+template <bool kStats>
+void block_pass(const Options& o, const Unit& u, int off, int n, float* __restrict a, double* err, double* pers) {
   const float tau = o.tau, omt = 1.0f - tau;
   const bool pma = o.predicted_minus_actual;
-  const float* __restrict sig = u.sig;
-  float* __restrict past = u.past;
-  float* __restrict integ = u.integral;
-  const float* __restrict pred = u.pred;
-  float* __restrict old_past = u.old_past;
-  float* __restrict a = u.a_new;
+  const float* __restrict sig = u.sig + off;
+  float* __restrict past = u.past + off;
+  float* __restrict integ = u.integral + off;
+  const float* __restrict pred = u.pred + off;
+  float* __restrict old_past = u.old_past + off;
   int k = n;
   float* __restrict fd = nullptr;
   float* __restrict fi = nullptr;
@@ -121,7 +131,7 @@ int one_pass(const Options& o, const Unit& u, double& err, double& pers) {
   if (o.integral) fi = a + k, k += n;
   if (o.error) fe = a + k, k += n;
   if (o.t_minus_2) ft = a + k, k += n;
-  v4d e0 = {0, 0, 0, 0}, e1 = e0, p0 = e0, p1 = e0;
+  Sums m;
   int i = 0;
   for (; i + 8 <= n; i += 8) {
     const v8f S = load8(sig + i), P = load8(past + i), I = load8(integ + i), R = load8(pred + i);
@@ -131,18 +141,22 @@ int one_pass(const Options& o, const Unit& u, double& err, double& pers) {
     if (fi) store8(fi + i, In);
     if (fe) store8(fe + i, 0.5f * (pma ? R - S : S - R) + 0.5f);
     if (ft) store8(ft + i, P);
-    const v4d sl = low4d(S), sh = high4d(S);
-    e0 += absolute(sl - low4d(R));
-    e1 += absolute(sh - high4d(R));
-    p0 += absolute(sl - low4d(P));
-    p1 += absolute(sh - high4d(P));
+    if constexpr (kStats) {
+      const v4d sl = low4d(S), sh = high4d(S);
+      m.e0 += absolute(sl - low4d(R));
+      m.e1 += absolute(sh - high4d(R));
+      m.p0 += absolute(sl - low4d(P));
+      m.p1 += absolute(sh - high4d(P));
+    }
     store8(old_past + i, P);
     store8(integ + i, In);
     store8(past + i, S);
   }
-  const v4d e = e0 + e1, p = p0 + p1;
-  err = (e[0] + e[1]) + (e[2] + e[3]);
-  pers = (p[0] + p[1]) + (p[2] + p[3]);
+  if constexpr (kStats) {
+    const v4d e = m.e0 + m.e1, p = m.p0 + m.p1;
+    *err = (e[0] + e[1]) + (e[2] + e[3]);
+    *pers = (p[0] + p[1]) + (p[2] + p[3]);
+  }
   for (; i < n; ++i) {
     const float S = sig[i], P = past[i], I = integ[i], R = pred[i];
     const float In = tau * I + omt * S;
@@ -151,11 +165,29 @@ int one_pass(const Options& o, const Unit& u, double& err, double& pers) {
     if (fi) fi[i] = In;
     if (fe) fe[i] = 0.5f * (pma ? R - S : S - R) + 0.5f;
     if (ft) ft[i] = P;
-    err += std::fabs(static_cast<double>(S) - R);
-    pers += std::fabs(static_cast<double>(S) - P);
+    if constexpr (kStats) {
+      *err += std::fabs(static_cast<double>(S) - R);
+      *pers += std::fabs(static_cast<double>(S) - P);
+    }
     old_past[i] = P;
     integ[i] = In;
     past[i] = S;
+  }
+}
+}  // namespace
+
+int one_pass(const Options& o, const Unit& u, double& err, double& pers) {
+  const int per = 1 + o.derivative + o.integral + o.error + o.t_minus_2;
+  if (u.blocks == 1) {
+    block_pass<true>(o, u, 0, u.n, u.a_new, &err, &pers);
+    return per * u.n;
+  }
+  stat_sums(u.sig, u.pred, u.past, u.n, err, pers);
+  int k = 0, off = 0;
+  for (int b = 0; b < u.blocks; ++b) {
+    block_pass<false>(o, u, off, u.block_size[b], u.a_new + k, nullptr, nullptr);
+    k += per * u.block_size[b];
+    off += u.block_size[b];
   }
   return k;
 }

@@ -31,8 +31,8 @@ struct Unit {
 // Block by block, then the statistics, then the update: three passes over the signal. Returns the
 // number of a_new entries written.
 int by_block(const Options& o, const Unit& u, double& err, double& pers);
-// The same numbers (bit for bit) in one pass over a one-block signal (layer 0's image tile: 3/4 of the
-// units of the green-ball models): each value loaded once. Requires u.blocks == 1.
+// The same numbers, bit for bit, in one pass over each block (the statistics first when there are
+// several blocks, in the same pass for one: layer 0's image tile, 3/4 of the green-ball models' units).
 int one_pass(const Options& o, const Unit& u, double& err, double& pers);
 
 }  // namespace pvm::features

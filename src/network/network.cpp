@@ -484,7 +484,7 @@ void Network::build_next_input(int u, const float* sig, const float* pub_in, flo
   const features::Unit fu{sig, past, integ, pred, a_new, s.old_past.data(), ut.signal_size,
                           ut.signal_block_sizes.data(), static_cast<int>(ut.signal_block_sizes.size())};
   double err = 0.0, pers = 0.0;
-  int k = fu.blocks == 1 ? features::one_pass(o, fu, err, pers) : features::by_block(o, fu, err, pers);
+  int k = features::one_pass(o, fu, err, pers);
   unit_err_[u] = err;
   unit_pers_[u] = pers;
   const float lat = static_cast<float>(learning_.lateral_factor);

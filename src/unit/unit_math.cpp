@@ -65,13 +65,6 @@ void preactivate_matrix(const float* a, const MatrixView& W, float* acc, Skip sk
   K().preactivate(a, W, acc, skip, also);
 }
 
-int prefetch_lines_per_step(const PrefetchRange& r, long steps) {
-  long lines = 0;
-  for (const auto& s : r.span)
-    if (s.end > s.begin) lines += (s.end - s.begin + 15) / 16;
-  return steps > 0 ? static_cast<int>(std::max(1L, (lines + steps - 1) / steps)) : 1;
-}
-
 void forward_matrix(const float* a, const MatrixView& W, float* out, Activation act, Skip skip) {
   K().preactivate(a, W, out, skip, {});
   activate_vector(out, W.out, act);

@@ -1,5 +1,5 @@
-// The signal features of a unit's next input: the one-pass path (one-block signals) gives the same bits
-// as the block-by-block path for every length and feature set, and both give the spec's values.
+// The signal features of a unit's next input: the one-pass path gives the same bits as the
+// block-by-block path for every length, block split and feature set, and both give the spec's values.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -30,7 +30,13 @@ bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
 }
 
 TEST(Features, OnePassGivesTheBitsOfTheBlockByBlockPath) {
-  for (int n : {1, 5, 7, 8, 9, 16, 49, 100, 108, 109, 300}) {
+  // Signals of one block, and of several (a layer above 0 reads one hidden vector per signal unit).
+  const std::vector<std::vector<int>> splits = {{1},  {5},  {7},      {8},          {9},       {16},
+                                                {49}, {100}, {108},   {109},        {300},     {49, 49},
+                                                {8, 8}, {3, 9, 4}, {49, 49, 49, 49}, {100, 100}, {1, 1, 1}};
+  for (const std::vector<int>& blocks : splits) {
+    int n = 0;
+    for (int b : blocks) n += b;
     for (int flags = 0; flags < 32; ++flags) {
       Options o;
       o.derivative = flags & 1;
@@ -41,9 +47,10 @@ TEST(Features, OnePassGivesTheBitsOfTheBlockByBlockPath) {
       o.tau = (flags % 3 == 0) ? 0.5f : 0.3f;
       Data a(n, 11 + n), b(n, 11 + n);
       double ea = 0, pa = 0, eb = 0, pb = 0;
-      const int ka = by_block(o, a.unit(&n, 1), ea, pa);
-      const int kb = one_pass(o, b.unit(&n, 1), eb, pb);
-      SCOPED_TRACE(testing::Message() << "n " << n << " flags " << flags);
+      const int nb = static_cast<int>(blocks.size());
+      const int ka = by_block(o, a.unit(blocks.data(), nb), ea, pa);
+      const int kb = one_pass(o, b.unit(blocks.data(), nb), eb, pb);
+      SCOPED_TRACE(testing::Message() << "n " << n << " blocks " << nb << " flags " << flags);
       EXPECT_EQ(ka, kb);
       EXPECT_EQ(ka, n * (1 + o.derivative + o.integral + o.error + o.t_minus_2));
       EXPECT_TRUE(same_bits(a.a_new, b.a_new));  // also: nothing written past k (the rest stays -7)
@@ -62,20 +69,22 @@ TEST(Features, BothPathsGiveTheSpecsFeaturesStatisticsAndUpdate) {
   const int n = 13;
   Options o;  // S, derivative, integral, error (predicted - actual), tau 0.5
   o.tau = 0.25f;
-  for (int path = 0; path < 3; ++path) {
+  for (int path = 0; path < 4; ++path) {
     Data d(n, 5);
     const Data before = d;
     const int blocks2[2] = {6, 7};
     double err = 0, pers = 0;
     int k;
+    const bool two = path % 2 == 0;
     if (path == 0) k = by_block(o, d.unit(blocks2, 2), err, pers);
     else if (path == 1) k = by_block(o, d.unit(&n, 1), err, pers);
+    else if (path == 2) k = one_pass(o, d.unit(blocks2, 2), err, pers);
     else k = one_pass(o, d.unit(&n, 1), err, pers);
     ASSERT_EQ(k, 4 * n);
     double e = 0, p = 0;
     int base = 0, off = 0;
-    for (int b = 0; b < (path == 0 ? 2 : 1); ++b) {
-      const int m = path == 0 ? blocks2[b] : n;
+    for (int b = 0; b < (two ? 2 : 1); ++b) {
+      const int m = two ? blocks2[b] : n;
       for (int i = 0; i < m; ++i) {
         const int j = off + i;
         const float S = before.sig[j];
