@@ -1,6 +1,7 @@
 // The signal part of a unit's next input vector (PVM_SPEC.md §2.2: S, derivative, integral, error and
 // t-2 blocks), the unit's two layer-statistics sums, and the update of its past and integral (internal
-// to pvm_network; Network::build_next_input calls it, the tests compare the two paths).
+// to pvm_network). Network::build_next_input calls one_pass; by_block is the plain form it is tested
+// against, bit for bit.
 #pragma once
 
 namespace pvm::features {
